@@ -1,0 +1,342 @@
+//! The static Allan-family estimators (NIST SP 1065 definitions, ALGORITHMS.md section 2).
+//!
+//! With N angle points (in rate x samples, so `tau0` drops out; see [`crate::series`]):
+//!
+//! | estimator | variance | terms |
+//! |---|---|---|
+//! | OAVAR | `sum_i d2(i,m)^2 / (2 m^2 n)`, every i | N-2m |
+//! | AVAR  | same, i = 0, m, 2m, ... | floor((N-1)/m) - 1 |
+//! | MVAR  | `sum_j (sum_{i=j}^{j+m-1} d2(i,m))^2 / (2 m^4 n)` | N-3m+1 |
+//! | TVAR  | `tau^2 MVAR / 3` | as MVAR |
+//! | OHVAR | `sum_i d3(i,m)^2 / (6 m^2 n)` | N-3m |
+//! | HVAR  | same, stride m | floor((N-1)/m) - 2 |
+//! | TOTVAR | `sum_{i=1}^{N-2} (x*_{i-m} - 2x*_i + x*_{i+m})^2 / (2 m^2 n)` on the mirror-extended series | N-2 |
+//!
+//! `n` is the number of terms that touch no missing sample. Each family has one kernel
+//! ([`crate::kernels`]); the estimators differ by stride, normalisation and, for TOTVAR, the
+//! reflected terms at both ends.
+
+use crate::error::{CoreError, Result};
+use crate::kernels::{allan_sum, hadamard_sum, total_reflected_sum, Points, SumN};
+use crate::series::Series;
+use crate::taus::TauSpec;
+use rayon::prelude::*;
+
+/// A static estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Estimator {
+    Adev,
+    Oadev,
+    Mdev,
+    Tdev,
+    Hdev,
+    Ohdev,
+    Totdev,
+}
+
+impl Estimator {
+    pub const ALL: [Estimator; 7] = [
+        Estimator::Adev,
+        Estimator::Oadev,
+        Estimator::Mdev,
+        Estimator::Tdev,
+        Estimator::Hdev,
+        Estimator::Ohdev,
+        Estimator::Totdev,
+    ];
+
+    /// Parses the public names (`"adev"`, `"oadev"`, ...).
+    pub fn parse(name: &str) -> Result<Self> {
+        Ok(match name {
+            "adev" => Estimator::Adev,
+            "oadev" => Estimator::Oadev,
+            "mdev" => Estimator::Mdev,
+            "tdev" => Estimator::Tdev,
+            "hdev" => Estimator::Hdev,
+            "ohdev" => Estimator::Ohdev,
+            "totdev" => Estimator::Totdev,
+            other => {
+                return Err(CoreError::invalid(
+                    "estimator",
+                    format!("{other:?}"),
+                    "is not one of 'adev', 'oadev', 'mdev', 'tdev', 'hdev', 'ohdev', 'totdev'",
+                ))
+            }
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimator::Adev => "adev",
+            Estimator::Oadev => "oadev",
+            Estimator::Mdev => "mdev",
+            Estimator::Tdev => "tdev",
+            Estimator::Hdev => "hdev",
+            Estimator::Ohdev => "ohdev",
+            Estimator::Totdev => "totdev",
+        }
+    }
+
+    /// Whether the estimator needs the prefix sums of the angle points.
+    pub fn needs_prefix(self) -> bool {
+        matches!(self, Estimator::Mdev | Estimator::Tdev)
+    }
+
+    /// Number of terms at factor `m` on N points without gaps (0 when m is out of range).
+    pub fn terms(self, n: usize, m: usize) -> usize {
+        if m == 0 || n == 0 {
+            return 0;
+        }
+        match self {
+            Estimator::Oadev => n.saturating_sub(2 * m),
+            Estimator::Adev => ((n - 1) / m).saturating_sub(1),
+            Estimator::Mdev | Estimator::Tdev => (n + 1).saturating_sub(3 * m),
+            Estimator::Ohdev => n.saturating_sub(3 * m),
+            Estimator::Hdev => ((n - 1) / m).saturating_sub(2),
+            Estimator::Totdev => {
+                if m <= n - 1 && n >= 3 {
+                    n - 2
+                } else {
+                    0
+                }
+            }
+        }
+    }
+
+    /// The largest m reported by default on N points: the last m with at least 2 terms
+    /// (TOTVAR: `m <= N/2`, where its bias is known).
+    pub fn max_m(self, n: usize) -> usize {
+        match self {
+            Estimator::Totdev => {
+                if n >= 4 {
+                    n / 2
+                } else {
+                    0
+                }
+            }
+            _ => {
+                // terms are non-increasing in m: binary search the last m with >= 2 terms
+                let (mut lo, mut hi) = (0usize, n);
+                while lo < hi {
+                    let mid = (lo + hi).div_ceil(2);
+                    if self.terms(n, mid) >= 2 {
+                        lo = mid;
+                    } else {
+                        hi = mid - 1;
+                    }
+                }
+                lo
+            }
+        }
+    }
+
+    /// Fewest input samples (of the given kind) for any result at all.
+    pub fn min_points(self) -> usize {
+        (1..64).find(|&n| self.max_m(n) >= 1).unwrap_or(64)
+    }
+}
+
+/// The prepared inputs of the kernels for one record: the points and, when needed, their prefix
+/// sums.
+pub struct Prepared<'a> {
+    pub series: &'a Series,
+    pub prefix: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl<'a> Prepared<'a> {
+    pub fn new(series: &'a Series, with_prefix: bool) -> Self {
+        Prepared { series, prefix: if with_prefix { Some(series.prefix()) } else { None } }
+    }
+
+    pub fn points(&self) -> Points<'_> {
+        Points { hi: &self.series.hi, lo: &self.series.lo }
+    }
+
+    fn prefix_points(&self) -> Points<'_> {
+        let (h, l) = self.prefix.as_ref().expect("prefix sums prepared for the modified variance");
+        Points { hi: h, lo: l }
+    }
+
+    /// Numerator and term count of estimator `est` at factor `m` over the whole record.
+    pub fn sum(&self, est: Estimator, m: usize) -> SumN {
+        let x = self.points();
+        let g = &self.series.gaps;
+        match est {
+            Estimator::Oadev => allan_sum(x, g, m, 1),
+            Estimator::Adev => allan_sum(x, g, m, m),
+            Estimator::Ohdev => hadamard_sum(x, g, m, 1, false),
+            Estimator::Hdev => hadamard_sum(x, g, m, m, false),
+            Estimator::Mdev | Estimator::Tdev => hadamard_sum(self.prefix_points(), g, m, 1, true),
+            Estimator::Totdev => {
+                let inner = allan_sum(x, g, m, 1);
+                let refl = total_reflected_sum(x, g, m);
+                SumN { sum: inner.sum + refl.sum, n: inner.n + refl.n }
+            }
+        }
+    }
+
+    /// Variance from a numerator at factor m.
+    pub fn variance(&self, est: Estimator, m: usize, s: SumN) -> f64 {
+        variance_from(est, m, self.series.tau0, self.series.unit2, s)
+    }
+}
+
+/// Normalises a numerator into the estimator's variance (rate unit squared).
+pub fn variance_from(est: Estimator, m: usize, tau0: f64, unit2: f64, s: SumN) -> f64 {
+    if s.n == 0 {
+        return f64::NAN;
+    }
+    let mf = m as f64;
+    let n = s.n as f64;
+    match est {
+        Estimator::Oadev | Estimator::Adev | Estimator::Totdev => unit2 * s.sum / (2.0 * mf * mf * n),
+        Estimator::Ohdev | Estimator::Hdev => unit2 * s.sum / (6.0 * mf * mf * n),
+        Estimator::Mdev => unit2 * s.sum / (2.0 * mf.powi(4) * n),
+        Estimator::Tdev => {
+            let tau = mf * tau0;
+            tau * tau * unit2 * s.sum / (2.0 * mf.powi(4) * n) / 3.0
+        }
+    }
+}
+
+/// Output of a static estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticOutput {
+    /// Averaging factors.
+    pub m: Vec<usize>,
+    /// Averaging times in seconds.
+    pub taus: Vec<f64>,
+    /// Deviations (square roots of the variances).
+    pub devs: Vec<f64>,
+    /// Terms behind each value.
+    pub ns: Vec<u64>,
+}
+
+/// Evaluates `est` on a prepared record at the factors `ms`; results with fewer than 2 terms are
+/// dropped.
+pub fn evaluate(prep: &Prepared<'_>, est: Estimator, ms: &[usize]) -> StaticOutput {
+    let sums: Vec<SumN> = ms.par_iter().map(|&m| prep.sum(est, m)).collect();
+    let mut out = StaticOutput { m: vec![], taus: vec![], devs: vec![], ns: vec![] };
+    for (&m, s) in ms.iter().zip(sums) {
+        if s.n < 2 {
+            continue;
+        }
+        out.m.push(m);
+        out.taus.push(m as f64 * prep.series.tau0);
+        out.devs.push(prep.variance(est, m, s).sqrt());
+        out.ns.push(s.n);
+    }
+    out
+}
+
+/// The static estimator `est` on `series` at the taus `spec` names.
+pub fn compute(series: &Series, est: Estimator, spec: &TauSpec) -> Result<StaticOutput> {
+    let n = series.len();
+    let max_m = est.max_m(n);
+    if max_m == 0 {
+        return Err(CoreError::TooShort {
+            what: format!("{} needs more data", est.name()),
+            have: series.n_input,
+            need: est.min_points() - usize::from(series.data_type == crate::series::DataType::Rate),
+        });
+    }
+    let ms = spec.factors(series.tau0, max_m);
+    let prep = Prepared::new(series, est.needs_prefix());
+    Ok(evaluate(&prep, est, &ms))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::series::DataType;
+    use crate::testutil::{lcg_normal, naive_d2, naive_mod, naive_tot};
+
+    fn pts(s: &Series) -> Vec<f64> {
+        (0..s.len()).map(|p| s.point(p).value()).collect()
+    }
+
+    #[test]
+    fn term_counts_match_definitions() {
+        let n = 1001;
+        assert_eq!(Estimator::Oadev.terms(n, 10), 981);
+        assert_eq!(Estimator::Adev.terms(n, 10), 99);
+        assert_eq!(Estimator::Mdev.terms(n, 10), 972);
+        assert_eq!(Estimator::Ohdev.terms(n, 10), 971);
+        assert_eq!(Estimator::Hdev.terms(n, 10), 98);
+        assert_eq!(Estimator::Totdev.terms(n, 10), 999);
+        assert_eq!(Estimator::Oadev.max_m(n), 499);
+        assert_eq!(Estimator::Mdev.max_m(n), 333);
+        assert_eq!(Estimator::Totdev.max_m(n), 500);
+    }
+
+    #[test]
+    fn modified_and_total_match_naive() {
+        for &n in &[9usize, 100, 1001, 40_000] {
+            let y = lcg_normal(n, n as u64);
+            let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
+            let x = pts(&s);
+            let prep = Prepared::new(&s, true);
+            for &m in &[1usize, 2, 3, 7, 33, 100, 400] {
+                let got = prep.sum(Estimator::Mdev, m);
+                let (want, wn) = if 3 * m <= x.len() { naive_mod(&x, m) } else { (0.0, 0) };
+                assert_eq!(got.n, wn, "mdev n={n} m={m}");
+                if wn > 0 {
+                    assert!((got.sum - want).abs() <= 1e-11 * want, "mdev n={n} m={m} {} {}", got.sum, want);
+                }
+                if m <= x.len() - 1 {
+                    let got = prep.sum(Estimator::Totdev, m);
+                    let (want, wn) = naive_tot(&x, m);
+                    assert_eq!(got.n, wn);
+                    assert!((got.sum - want).abs() <= 1e-11 * want, "totdev n={n} m={m}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn oadev_at_m1_equals_adev_and_scaling_and_offset() {
+        let y = lcg_normal(5000, 3);
+        let s = Series::new(&y, 2.0, DataType::Rate).unwrap();
+        let a = compute(&s, Estimator::Adev, &TauSpec::Octave).unwrap();
+        let o = compute(&s, Estimator::Oadev, &TauSpec::Octave).unwrap();
+        assert_eq!(a.devs[0], o.devs[0]);
+        let y2: Vec<f64> = y.iter().map(|v| 3.5 * v + 1e6).collect();
+        let s2 = Series::new(&y2, 2.0, DataType::Rate).unwrap();
+        for est in Estimator::ALL {
+            let r1 = compute(&s, est, &TauSpec::Octave).unwrap();
+            let r2 = compute(&s2, est, &TauSpec::Octave).unwrap();
+            assert_eq!(r1.ns, r2.ns);
+            for (d1, d2) in r1.devs.iter().zip(&r2.devs) {
+                assert!((d2 / d1 - 3.5).abs() < 1e-9, "{est:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn gaps_skip_touching_terms() {
+        let mut y = lcg_normal(300, 11);
+        y[50] = f64::NAN;
+        y[51] = f64::NAN;
+        y[200] = f64::NAN;
+        let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
+        // naive: rate-domain OAVAR with explicit skipping
+        for m in [1usize, 4, 9] {
+            let mut sum = 0.0;
+            let mut cnt = 0u64;
+            for i in 0..=(y.len() - 2 * m) {
+                let w = &y[i..i + 2 * m];
+                if w.iter().any(|v| v.is_nan()) {
+                    continue;
+                }
+                let a: f64 = w[..m].iter().sum::<f64>();
+                let b: f64 = w[m..].iter().sum::<f64>();
+                sum += (b - a) * (b - a);
+                cnt += 1;
+            }
+            let got = Prepared::new(&s, false).sum(Estimator::Oadev, m);
+            assert_eq!(got.n, cnt);
+            assert!((got.sum - sum).abs() < 1e-10 * sum);
+        }
+        let _ = naive_d2;
+    }
+}

@@ -1,0 +1,336 @@
+//! The three kernels every static and dynamic estimator is built from.
+//!
+//! With angle points `x_p` (stored exactly as `hi + lo`, see [`crate::series`]):
+//!
+//! * second difference `d2(i, m) = x_{i+2m} - 2 x_{i+m} + x_i` (Allan family, total variance),
+//! * third difference  `d3(i, m) = x_{i+3m} - 3 x_{i+2m} + 3 x_{i+m} - x_i` (Hadamard family),
+//! * the modified variance's inner sum `sum_{i=j}^{j+m-1} d2(i, m)`, which is `d3(j, m)` of the
+//!   prefix sums `P` of the angle points (`P[k] = x_0 + ... + x_{k-1}`).
+//!
+//! The high parts are combined with [`two_sum`] so that no digit is lost to the size of the
+//! points: the result is the exact difference of the stored values, rounded once.
+//! The sums of squares run over fixed-size chunks in parallel (rayon); the chunk partials are
+//! added in a fixed order, so results do not depend on thread scheduling.
+
+use crate::dd::{two_sum, Dd};
+use crate::series::Gaps;
+use rayon::prelude::*;
+
+/// Number of terms per parallel work item.
+pub const CHUNK: usize = 1 << 15;
+
+/// A sum of squared terms and how many terms went into it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SumN {
+    pub sum: f64,
+    pub n: u64,
+}
+
+/// `x_{i+2m} - 2 x_{i+m} + x_i` from split points, exact up to one rounding.
+#[inline(always)]
+pub fn d2_parts(h0: f64, h1: f64, h2: f64, l0: f64, l1: f64, l2: f64) -> f64 {
+    let (s, e1) = two_sum(h2, -2.0 * h1);
+    let (t, e2) = two_sum(s, h0);
+    t + ((e1 + e2) + (l2 - 2.0 * l1 + l0))
+}
+
+/// `x_{i+3m} - 3 x_{i+2m} + 3 x_{i+m} - x_i` from split points, exact up to one rounding.
+#[inline(always)]
+pub fn d3_parts(h0: f64, h1: f64, h2: f64, h3: f64, l0: f64, l1: f64, l2: f64, l3: f64) -> f64 {
+    let (a, ea) = two_sum(h3, -h0);
+    let (b, eb) = two_sum(h2, -h1);
+    // 3b = 2b + b exactly as p + ep
+    let (p, ep) = two_sum(2.0 * b, b);
+    let (s, es) = two_sum(a, -p);
+    s + ((es + ea - ep - 3.0 * eb) + ((l3 - l0) - 3.0 * (l2 - l1)))
+}
+
+/// Second differences at lag `m` of the points `(hi, lo)`.
+#[derive(Clone, Copy)]
+pub struct Points<'a> {
+    pub hi: &'a [f64],
+    pub lo: &'a [f64],
+}
+
+impl<'a> Points<'a> {
+    #[inline(always)]
+    pub fn d2(&self, i: usize, m: usize) -> f64 {
+        d2_parts(self.hi[i], self.hi[i + m], self.hi[i + 2 * m], self.lo[i], self.lo[i + m], self.lo[i + 2 * m])
+    }
+
+    #[inline(always)]
+    pub fn d3(&self, i: usize, m: usize) -> f64 {
+        d3_parts(
+            self.hi[i],
+            self.hi[i + m],
+            self.hi[i + 2 * m],
+            self.hi[i + 3 * m],
+            self.lo[i],
+            self.lo[i + m],
+            self.lo[i + 2 * m],
+            self.lo[i + 3 * m],
+        )
+    }
+
+    #[inline(always)]
+    pub fn point(&self, p: usize) -> Dd {
+        Dd { hi: self.hi[p], lo: self.lo[p] }
+    }
+
+    pub fn len(&self) -> usize {
+        self.hi.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.hi.is_empty()
+    }
+}
+
+/// Sum of `f(k)^2` for `k in 0..len` with eight independent accumulators, so the compiler can
+/// keep the loop in vector registers.
+#[inline(always)]
+fn lanes_sum_sq(len: usize, f: impl Fn(usize) -> f64) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let full = len - len % 8;
+    let mut k = 0;
+    while k < full {
+        for (j, a) in acc.iter_mut().enumerate() {
+            let v = f(k + j);
+            *a += v * v;
+        }
+        k += 8;
+    }
+    let mut tail = 0.0;
+    for k in full..len {
+        let v = f(k);
+        tail += v * v;
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
+/// Runs `f(lo, hi)` over `0..n` in chunks (in parallel when there are several) and adds the
+/// partials in chunk order.
+pub fn chunked(n: usize, f: impl Fn(usize, usize) -> SumN + Sync) -> SumN {
+    if n <= CHUNK {
+        return f(0, n);
+    }
+    let parts: Vec<SumN> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| f(c * CHUNK, ((c + 1) * CHUNK).min(n)))
+        .collect();
+    let mut acc = Dd::ZERO;
+    let mut cnt = 0;
+    for p in parts {
+        acc.add(p.sum);
+        cnt += p.n;
+    }
+    SumN { sum: acc.value(), n: cnt }
+}
+
+/// Sum of `d2(i, m)^2` over `i = 0, stride, 2 stride, ...` while `i + 2m <= N-1`, skipping the
+/// terms that touch a missing sample. `stride = 1`: overlapping (OAVAR); `stride = m`: AVAR.
+pub fn allan_sum(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize) -> SumN {
+    let n = x.len();
+    if m == 0 || n < 2 * m + 1 {
+        return SumN::default();
+    }
+    let terms = (n - 1 - 2 * m) / stride + 1;
+    allan_range(x, gaps, m, stride, 0, terms)
+}
+
+/// Like [`allan_sum`] but over the term indices `t0..t1` (term t starts at point `t * stride`).
+pub fn allan_range(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, t0: usize, t1: usize) -> SumN {
+    chunked(t1 - t0, |a, b| {
+        let (a, b) = (a + t0, b + t0);
+        if gaps.is_none() && stride == 1 {
+            let len = b - a;
+            let (h0, h1, h2) = (&x.hi[a..a + len], &x.hi[a + m..a + m + len], &x.hi[a + 2 * m..a + 2 * m + len]);
+            let (l0, l1, l2) = (&x.lo[a..a + len], &x.lo[a + m..a + m + len], &x.lo[a + 2 * m..a + 2 * m + len]);
+            let s = lanes_sum_sq(len, |k| d2_parts(h0[k], h1[k], h2[k], l0[k], l1[k], l2[k]));
+            SumN { sum: s, n: len as u64 }
+        } else {
+            let mut s = 0.0;
+            let mut cnt = 0;
+            for t in a..b {
+                let i = t * stride;
+                if gaps.points_ok(&[i, i + m, i + 2 * m]) {
+                    let d = x.d2(i, m);
+                    s += d * d;
+                    cnt += 1;
+                }
+            }
+            SumN { sum: s, n: cnt }
+        }
+    })
+}
+
+/// Sum of `d3(i, m)^2` over `i = 0, stride, ...` while `i + 3m <= N-1` (OHVAR with stride 1, HVAR
+/// with stride m). With `span = true` a term counts as touching every point of `i..=i+3m` (the
+/// modified variance on prefix sums); otherwise only its four points.
+pub fn hadamard_sum(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, span: bool) -> SumN {
+    let n = x.len();
+    if m == 0 || n < 3 * m + 1 {
+        return SumN::default();
+    }
+    let terms = (n - 1 - 3 * m) / stride + 1;
+    hadamard_range(x, gaps, m, stride, span, 0, terms)
+}
+
+/// Like [`hadamard_sum`] over term indices `t0..t1`.
+pub fn hadamard_range(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, span: bool, t0: usize, t1: usize) -> SumN {
+    chunked(t1 - t0, |a, b| {
+        let (a, b) = (a + t0, b + t0);
+        if gaps.is_none() && stride == 1 {
+            let len = b - a;
+            let h = |o: usize| &x.hi[a + o..a + o + len];
+            let l = |o: usize| &x.lo[a + o..a + o + len];
+            let (h0, h1, h2, h3) = (h(0), h(m), h(2 * m), h(3 * m));
+            let (l0, l1, l2, l3) = (l(0), l(m), l(2 * m), l(3 * m));
+            let s = lanes_sum_sq(len, |k| d3_parts(h0[k], h1[k], h2[k], h3[k], l0[k], l1[k], l2[k], l3[k]));
+            SumN { sum: s, n: len as u64 }
+        } else {
+            let mut s = 0.0;
+            let mut cnt = 0;
+            for t in a..b {
+                let i = t * stride;
+                let ok = if span {
+                    // modified variance: P[i..=i+3m] covers angle points i..=i+3m-1
+                    gaps.span_ok(i, i + 3 * m - 1)
+                } else {
+                    gaps.points_ok(&[i, i + m, i + 2 * m, i + 3 * m])
+                };
+                if ok {
+                    let d = x.d3(i, m);
+                    s += d * d;
+                    cnt += 1;
+                }
+            }
+            SumN { sum: s, n: cnt }
+        }
+    })
+}
+
+/// A point of the total variance's extended series (ALGORITHMS.md section 2), 0-based:
+/// `x*_{-j} = 2 x_0 - x_j`, `x*_{N-1+j} = 2 x_{N-1} - x_{N-1-j}`, as a list of
+/// `(coefficient, original point)`.
+#[inline]
+fn ext_point(p: isize, n: usize) -> [(f64, usize); 2] {
+    let last = (n - 1) as isize;
+    if p < 0 {
+        [(2.0, 0), (-1.0, (-p) as usize)]
+    } else if p > last {
+        [(2.0, n - 1), (-1.0, (2 * last - p) as usize)]
+    } else {
+        [(1.0, p as usize), (0.0, p as usize)]
+    }
+}
+
+/// One total-variance term `x*_{i-m} - 2 x*_i + x*_{i+m}` centred on point `i` (0-based,
+/// `1 <= i <= N-2`), evaluated exactly in double-double, or `None` when it touches a missing
+/// sample.
+pub fn total_term(x: Points<'_>, gaps: &Gaps, i: usize, m: usize) -> Option<f64> {
+    let n = x.len();
+    let i = i as isize;
+    let m_ = m as isize;
+    let parts = [(1.0, ext_point(i - m_, n)), (-2.0, ext_point(i, n)), (1.0, ext_point(i + m_, n))];
+    let mut pts = [0usize; 6];
+    let mut k = 0;
+    for (_, pp) in &parts {
+        for &(c, p) in pp {
+            if c != 0.0 {
+                pts[k] = p;
+                k += 1;
+            }
+        }
+    }
+    if !gaps.points_ok(&pts[..k]) {
+        return None;
+    }
+    let mut acc = Dd::ZERO;
+    for (w, pp) in &parts {
+        for &(c, p) in pp {
+            let coef = w * c; // one of 0, +-1, +-2, +-4: exact scalings
+            if coef != 0.0 {
+                acc.add(coef * x.hi[p]);
+                acc.add(coef * x.lo[p]);
+            }
+        }
+    }
+    Some(acc.value())
+}
+
+/// Sum of the squared reflected total-variance terms, i.e. those with `i - m < 0` or
+/// `i + m > N - 1`, over `i` in `1..=N-2`. Together with [`allan_sum`] at stride 1 (the terms
+/// that stay inside the record) this is the whole total-variance numerator.
+pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
+    let n = x.len();
+    if n < 3 {
+        return SumN::default();
+    }
+    let mut s = Dd::ZERO;
+    let mut cnt = 0;
+    let mut add = |i: usize| {
+        if let Some(t) = total_term(x, gaps, i, m) {
+            s.add(t * t);
+            cnt += 1;
+        }
+    };
+    if 2 * m > n - 1 {
+        // every term reflects
+        for i in 1..=n - 2 {
+            add(i);
+        }
+    } else {
+        for i in 1..m.min(n - 1) {
+            add(i);
+        }
+        for i in (n - m).max(1)..=n - 2 {
+            add(i);
+        }
+    }
+    SumN { sum: s.value(), n: cnt }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::series::{DataType, Series};
+    use crate::testutil::{lcg_normal, naive_d2, naive_d3};
+
+    #[test]
+    fn d2_and_d3_are_exact_on_huge_offsets() {
+        // points 1e17 + small integers: naive f64 arithmetic would lose them
+        let base = 1e17;
+        let pts = [base, base + 16.0, base + 48.0, base + 96.0];
+        let lo = [0.0; 4];
+        let x = Points { hi: &pts, lo: &lo };
+        assert_eq!(x.d2(0, 1), 48.0 - 32.0);
+        assert_eq!(x.d3(0, 1), 96.0 - 3.0 * 48.0 + 3.0 * 16.0);
+    }
+
+    #[test]
+    fn kernels_match_naive_definitions() {
+        for &n in &[7usize, 64, 1001, 70_001] {
+            let y = lcg_normal(n, 7 + n as u64);
+            let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
+            let xs: Vec<f64> = (0..s.len()).map(|p| s.point(p).value()).collect();
+            let x = Points { hi: &s.hi, lo: &s.lo };
+            for &m in &[1usize, 2, 3, 5, 16, 100] {
+                for stride in [1, m] {
+                    let got = allan_sum(x, &s.gaps, m, stride);
+                    let (want, wn) = naive_d2(&xs, m, stride);
+                    assert_eq!(got.n, wn);
+                    if wn > 0 {
+                        assert!((got.sum - want).abs() <= 1e-12 * want, "n={n} m={m} stride={stride}");
+                    }
+                    let got = hadamard_sum(x, &s.gaps, m, stride, false);
+                    let (want, wn) = naive_d3(&xs, m, stride);
+                    assert_eq!(got.n, wn);
+                    if wn > 0 {
+                        assert!((got.sum - want).abs() <= 1e-12 * want);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,250 @@
+//! Power-law noise identification per averaging factor.
+//!
+//! The noise of a record at averaging time tau is classified by the exponent alpha of its
+//! fractional-frequency (rate) spectrum `S_y(f) ~ f^alpha`: 2 white PM (white angle noise),
+//! 1 flicker PM, 0 white FM (angle random walk), -1 flicker FM (bias instability),
+//! -2 random-walk FM (rate random walk).
+//!
+//! **Lag-1 autocorrelation** (Riley and Greenhall, "Power law noise identification using the lag 1
+//! autocorrelation", 18th EFTF, 2004): the series at factor m (angle decimated by m, or rates
+//! averaged over m) is detrended (quadratic for angle, linear for rate), and differenced `d` times
+//! until `delta = r1/(1 + r1) < 0.25` (or `d = dmax`), where `r1` is its lag-1 autocorrelation.
+//! Then `p = -2 (delta + d)` estimates the spectral exponent of the input series and
+//! `alpha = p + 2` for angle data, `alpha = p` for rate data; the integer class is
+//! `-round(2 delta) - 2d (+2 for angle)`. It needs at least 30 points.
+//!
+//! **B1 ratio** (Barnes 1969; Howe, Beard, Greenhall and Riley 2000), used where the series is
+//! shorter: `B1 = s^2 / AVAR` of the m-averages, compared with its expectation for each
+//! `mu` (AVAR ~ tau^mu): `B1(N, mu) = N (1 - N^mu) / (2 (N-1) (1 - 2^mu))`
+//! (`N ln N / (2 (N-1) ln 2)` at mu = 0); the boundaries are the geometric means of neighbouring
+//! expectations. mu = -2 covers both PM noises, told apart by `R(n) = MVAR/AVAR` (white PM:
+//! `1/m`; flicker PM: `3 ln(256/27) / (8 pi^2)` over `(1.038 + 3 ln(pi m)) / (4 pi^2)`, with
+//! the usual `f_h = 1/(2 tau0)`).
+//!
+//! Where even B1 has too few points (fewer than 4 averages) the nearest identified factor's class
+//! is used.
+
+use crate::estimator::{Estimator, Prepared};
+use crate::series::DataType;
+
+/// How a class was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IdMethod {
+    Acf,
+    B1,
+    Nearest,
+}
+
+impl IdMethod {
+    pub fn name(self) -> &'static str {
+        match self {
+            IdMethod::Acf => "acf",
+            IdMethod::B1 => "b1",
+            IdMethod::Nearest => "nearest",
+        }
+    }
+}
+
+/// The noise class at one averaging factor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseId {
+    /// Integer class, clipped to -2..=2.
+    pub alpha: i32,
+    /// Unrounded estimate (for the ACF method; the class itself otherwise).
+    pub alpha_est: f64,
+    pub method: IdMethod,
+}
+
+/// Subtracts the least-squares polynomial of degree `deg` in the sample index (modified
+/// Gram-Schmidt on `1, t, t^2` with centred, scaled t).
+fn detrend(z: &mut [f64], deg: usize) {
+    let n = z.len();
+    if n <= deg {
+        return;
+    }
+    let c = (n as f64 - 1.0) / 2.0;
+    let sc = if n > 1 { c.max(1.0) } else { 1.0 };
+    let mut basis: Vec<Vec<f64>> = Vec::new();
+    for k in 0..=deg {
+        let mut b: Vec<f64> = (0..n).map(|i| ((i as f64 - c) / sc).powi(k as i32)).collect();
+        for q in &basis {
+            let dot: f64 = b.iter().zip(q).map(|(a, b)| a * b).sum();
+            b.iter_mut().zip(q).for_each(|(a, qv)| *a -= dot * qv);
+        }
+        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm > 0.0 {
+            b.iter_mut().for_each(|v| *v /= norm);
+            basis.push(b);
+        }
+    }
+    for q in &basis {
+        let dot: f64 = z.iter().zip(q).map(|(a, b)| a * b).sum();
+        z.iter_mut().zip(q).for_each(|(a, qv)| *a -= dot * qv);
+    }
+}
+
+/// Lag-1 autocorrelation about the mean.
+fn lag1(z: &[f64]) -> f64 {
+    let n = z.len() as f64;
+    let mu = z.iter().sum::<f64>() / n;
+    let den: f64 = z.iter().map(|v| (v - mu) * (v - mu)).sum();
+    let num: f64 = z.windows(2).map(|w| (w[0] - mu) * (w[1] - mu)).sum();
+    if den > 0.0 {
+        num / den
+    } else {
+        0.0
+    }
+}
+
+/// Expected B1 ratio for N averages and AVAR exponent mu.
+pub fn b1_theory(n: f64, mu: i32) -> f64 {
+    if mu == 0 {
+        n * n.ln() / (2.0 * (n - 1.0) * std::f64::consts::LN_2)
+    } else {
+        let mu = mu as f64;
+        n * (1.0 - n.powf(mu)) / (2.0 * (n - 1.0) * (1.0 - 2f64.powf(mu)))
+    }
+}
+
+/// The series the identification works on at factor m: decimated angle points (angle input) or
+/// m-sample rate sums (rate input), with the samples touching a gap left out.
+fn reduced(prep: &Prepared<'_>, m: usize) -> Vec<f64> {
+    let s = prep.series;
+    let n = s.len();
+    match s.data_type {
+        DataType::Angle => (0..=(n - 1) / m)
+            .filter(|&k| s.gaps.points_ok(&[k * m]))
+            .map(|k| s.point(k * m).value())
+            .collect(),
+        DataType::Rate => (0..(n - 1) / m)
+            .filter(|&k| s.gaps.span_ok(k * m, (k + 1) * m))
+            .map(|k| s.point((k + 1) * m).sub(s.point(k * m)).value())
+            .collect(),
+    }
+}
+
+fn acf_id(mut z: Vec<f64>, angle: bool, dmax: u32) -> NoiseId {
+    detrend(&mut z, if angle { 2 } else { 1 });
+    let add = if angle { 2.0 } else { 0.0 };
+    let mut d = 0u32;
+    loop {
+        let r1 = lag1(&z);
+        let rho = r1 / (1.0 + r1);
+        if rho < 0.25 || d >= dmax || z.len() < 3 {
+            let p = -2.0 * (rho + d as f64);
+            let alpha = (-(2.0 * rho).round() - 2.0 * d as f64 + add) as i32;
+            return NoiseId { alpha: alpha.clamp(-2, 2), alpha_est: p + add, method: IdMethod::Acf };
+        }
+        z = z.windows(2).map(|w| w[1] - w[0]).collect();
+        d += 1;
+    }
+}
+
+fn b1_id(prep: &Prepared<'_>, z: &[f64], angle: bool, m: usize) -> Option<NoiseId> {
+    // m-averages of the rate (scale is irrelevant to the ratio)
+    let y: Vec<f64> = if angle { z.windows(2).map(|w| w[1] - w[0]).collect() } else { z.to_vec() };
+    if y.len() < 4 {
+        return None;
+    }
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
+    let avar = 0.5 * y.windows(2).map(|w| (w[1] - w[0]) * (w[1] - w[0])).sum::<f64>() / (n - 1.0);
+    if avar <= 0.0 {
+        return None;
+    }
+    let b1 = var / avar;
+    // mu = 1 (RW FM), 0 (flicker FM), -1 (white FM), -2 (PM)
+    let mus = [1, 0, -1, -2];
+    let mut mu = -2;
+    for w in mus.windows(2) {
+        let bound = (b1_theory(n, w[0]) * b1_theory(n, w[1])).sqrt();
+        if b1 > bound {
+            mu = w[0];
+            break;
+        }
+    }
+    let alpha = match mu {
+        1 => -2,
+        0 => -1,
+        -1 => 0,
+        _ => {
+            // R(n) = MVAR / AVAR tells white from flicker PM
+            let mf = m as f64;
+            let pi2 = std::f64::consts::PI.powi(2);
+            let r_wpm = 1.0 / mf;
+            let r_fpm = (3.0 * (256.0f64 / 27.0).ln() / (8.0 * pi2)) / ((1.038 + 3.0 * (std::f64::consts::PI * mf).ln()) / (4.0 * pi2));
+            let mvar = prep.variance(Estimator::Mdev, m, prep.sum(Estimator::Mdev, m));
+            let avar = prep.variance(Estimator::Oadev, m, prep.sum(Estimator::Oadev, m));
+            let rn = mvar / avar;
+            if rn.is_finite() && rn < (r_wpm * r_fpm).sqrt() {
+                2
+            } else {
+                1
+            }
+        }
+    };
+    Some(NoiseId { alpha, alpha_est: alpha as f64, method: IdMethod::B1 })
+}
+
+/// Identifies the noise class at each factor of `ms` (ascending). `dmax` is 2 for the Allan and
+/// total variances, 3 for the Hadamard variances. `prep` must carry prefix sums.
+pub fn identify(prep: &Prepared<'_>, ms: &[usize], dmax: u32) -> Vec<NoiseId> {
+    let angle = prep.series.data_type == DataType::Angle;
+    let mut out: Vec<Option<NoiseId>> = ms
+        .iter()
+        .map(|&m| {
+            let z = reduced(prep, m);
+            if z.len() >= 30 {
+                Some(acf_id(z, angle, dmax))
+            } else {
+                b1_id(prep, &z, angle, m)
+            }
+        })
+        .collect();
+    // fill the factors nothing could identify from the nearest identified one
+    for i in 0..out.len() {
+        if out[i].is_none() {
+            let near = (0..out.len())
+                .filter_map(|j| out[j].filter(|o| o.method != IdMethod::Nearest).map(|o| (i.abs_diff(j), o)))
+                .min_by_key(|(d, _)| *d)
+                .map(|(_, o)| o);
+            let alpha = near.map(|o| o.alpha).unwrap_or(0);
+            out[i] = Some(NoiseId { alpha, alpha_est: alpha as f64, method: IdMethod::Nearest });
+        }
+    }
+    out.into_iter().map(|o| o.expect("filled")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::series::Series;
+    use crate::testutil::lcg_normal;
+
+    fn ids(y: &[f64], dt: DataType, ms: &[usize]) -> Vec<i32> {
+        let s = Series::new(y, 1.0, dt).unwrap();
+        let p = Prepared::new(&s, true);
+        identify(&p, ms, 2).iter().map(|n| n.alpha).collect()
+    }
+
+    #[test]
+    fn classifies_white_and_random_walk() {
+        let w = lcg_normal(20_000, 5);
+        assert!(ids(&w, DataType::Rate, &[1, 4, 16, 64]).iter().all(|&a| a == 0));
+        // white rate seen as angle data is white PM
+        assert!(ids(&w, DataType::Angle, &[1, 4, 16]).iter().all(|&a| a == 2));
+        let mut rw = w.clone();
+        for i in 1..rw.len() {
+            rw[i] += rw[i - 1];
+        }
+        assert!(ids(&rw, DataType::Rate, &[1, 4, 16]).iter().all(|&a| a == -2));
+    }
+
+    #[test]
+    fn b1_expectations() {
+        // white FM: B1 = 1; RW FM: N/2
+        assert!((b1_theory(10.0, -1) - 1.0).abs() < 1e-12);
+        assert!((b1_theory(10.0, 1) - 5.0).abs() < 1e-12);
+    }
+}

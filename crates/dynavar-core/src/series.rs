@@ -1,0 +1,317 @@
+//! Input conversion: rate or angle samples to the angle series every kernel works on.
+//!
+//! Rate data `y_1..y_M` become `N = M + 1` angle points (ALGORITHMS.md section 1)
+//!
+//! `x_0 = 0`, `x_k = x_{k-1} + (y_k - mean(y))`,
+//!
+//! kept in units of rate x samples (the factor `tau0` cancels in every normalised statistic and
+//! is applied once, at the end). The running sum is carried in double-double and each point is
+//! stored as `hi + lo`, so a second difference formed from the stored points is exact to the last
+//! bit whatever the bias, drift or length of the record. Angle data are stored as given (`lo = 0`).
+//!
+//! NaN marks a missing sample. A missing rate sample contributes the mean (nothing, after mean
+//! removal) to the running sum and is recorded in [`Gaps`]; a missing angle point is filled with
+//! its predecessor and recorded. A term that touches a missing sample is left out of its sum and of
+//! its count; the kernels ask [`Gaps`] which terms those are.
+
+use crate::dd::{two_sum, Dd};
+use crate::error::{CoreError, Result};
+
+/// Whether samples are rates (gyro output, fractional frequency) or angles (phase).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DataType {
+    /// Rate samples `y` (deg/s, deg/h, rad/s, fractional frequency). `"freq"` / `"rate"`.
+    Rate,
+    /// Angle samples `x` (deg, rad, time error in s). `"phase"` / `"angle"`.
+    Angle,
+}
+
+impl DataType {
+    /// Parses the names the public interface accepts.
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "freq" | "rate" | "frequency" => Ok(DataType::Rate),
+            "phase" | "angle" => Ok(DataType::Angle),
+            other => Err(CoreError::invalid(
+                "data_type",
+                format!("{other:?}"),
+                "is not one of 'freq', 'rate', 'phase', 'angle'",
+            )),
+        }
+    }
+}
+
+/// Where the missing samples are, as prefix counts, so that "does this term touch one?" costs O(1).
+#[derive(Debug, Clone)]
+pub enum Gaps {
+    /// No sample is missing.
+    None,
+    /// Missing rate samples: `c[p]` counts the missing rates among `y_1..y_p`, i.e. those between
+    /// angle points 0 and p. A term spanning points `a..=b` touches rates `a+1..=b`.
+    Rate(Vec<u32>),
+    /// Missing angle points: `c[p]` counts the missing points among `x_0..x_{p-1}` (length N+1).
+    Point(Vec<u32>),
+}
+
+impl Gaps {
+    /// True when the term built from angle points in `a..=b` (every point of the span) touches no
+    /// missing sample.
+    #[inline]
+    pub fn span_ok(&self, a: usize, b: usize) -> bool {
+        match self {
+            Gaps::None => true,
+            Gaps::Rate(c) => c[b] == c[a],
+            Gaps::Point(c) => c[b + 1] == c[a],
+        }
+    }
+
+    /// True when a term formed from the given angle points touches no missing sample. For rate
+    /// data a term depends on every rate between its first and last point.
+    #[inline]
+    pub fn points_ok(&self, pts: &[usize]) -> bool {
+        match self {
+            Gaps::None => true,
+            Gaps::Rate(c) => {
+                let lo = *pts.iter().min().unwrap_or(&0);
+                let hi = *pts.iter().max().unwrap_or(&0);
+                c[hi] == c[lo]
+            }
+            Gaps::Point(c) => pts.iter().all(|&p| c[p + 1] == c[p]),
+        }
+    }
+
+    pub fn is_none(&self) -> bool {
+        matches!(self, Gaps::None)
+    }
+}
+
+/// The prepared angle series.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// High parts of the angle points (N of them).
+    pub hi: Vec<f64>,
+    /// Low parts: `x_p = hi[p] + lo[p]` exactly.
+    pub lo: Vec<f64>,
+    /// Missing samples.
+    pub gaps: Gaps,
+    /// Sampling interval in seconds.
+    pub tau0: f64,
+    /// What the input was.
+    pub data_type: DataType,
+    /// Number of input samples (M rates or N angles).
+    pub n_input: usize,
+    /// Multiplier turning `sum(d2^2) / (2 m^2 n)` into a variance in the data's rate unit squared:
+    /// 1 for rate data (points are in rate x samples), `1/tau0^2` for angle data.
+    pub unit2: f64,
+}
+
+/// Checks the sampling rate (`rate` in Hz).
+pub fn check_rate(rate: f64) -> Result<f64> {
+    if !rate.is_finite() || rate <= 0.0 {
+        return Err(CoreError::invalid("rate", rate, "must be a finite number > 0 (samples per second)"));
+    }
+    Ok(1.0 / rate)
+}
+
+/// Scans the data once: rejects inf, counts NaN.
+fn scan(data: &[f64]) -> Result<usize> {
+    if data.is_empty() {
+        return Err(CoreError::TooShort { what: "data".into(), have: 0, need: 2 });
+    }
+    let mut nan = 0usize;
+    for (i, &v) in data.iter().enumerate() {
+        if v.is_nan() {
+            nan += 1;
+        } else if v.is_infinite() {
+            return Err(CoreError::NonFinite { index: i, value: v });
+        }
+    }
+    if nan == data.len() {
+        return Err(CoreError::NoFiniteData { len: data.len() });
+    }
+    Ok(nan)
+}
+
+/// Mean of the finite values (compensated).
+pub(crate) fn finite_mean(data: &[f64]) -> f64 {
+    let mut acc = Dd::ZERO;
+    let mut n = 0usize;
+    for &v in data {
+        if !v.is_nan() {
+            acc.add(v);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        acc.value() / n as f64
+    }
+}
+
+impl Series {
+    /// Prepares `data` sampled at `rate` Hz.
+    pub fn new(data: &[f64], rate: f64, data_type: DataType) -> Result<Self> {
+        let tau0 = check_rate(rate)?;
+        let nan = scan(data)?;
+        match data_type {
+            DataType::Rate => Ok(Self::from_rate(data, tau0, nan)),
+            DataType::Angle => Ok(Self::from_angle(data, tau0, nan)),
+        }
+    }
+
+    fn from_rate(y: &[f64], tau0: f64, nan: usize) -> Self {
+        let m = y.len();
+        let mean = finite_mean(y);
+        let mut hi = Vec::with_capacity(m + 1);
+        let mut lo = Vec::with_capacity(m + 1);
+        hi.push(0.0);
+        lo.push(0.0);
+        let mut acc = Dd::ZERO;
+        let mut counts = if nan > 0 { Vec::with_capacity(m + 1) } else { Vec::new() };
+        let mut bad = 0u32;
+        if nan > 0 {
+            counts.push(0);
+        }
+        for &v in y {
+            if v.is_nan() {
+                bad += 1;
+            } else {
+                let (dh, dl) = two_sum(v, -mean);
+                acc.add_dd(Dd { hi: dh, lo: dl });
+            }
+            if nan > 0 {
+                counts.push(bad);
+            }
+            hi.push(acc.hi);
+            lo.push(acc.lo);
+        }
+        let gaps = if nan > 0 { Gaps::Rate(counts) } else { Gaps::None };
+        Series { hi, lo, gaps, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0 }
+    }
+
+    fn from_angle(x: &[f64], tau0: f64, nan: usize) -> Self {
+        let n = x.len();
+        let first = x.iter().copied().find(|v| !v.is_nan()).unwrap_or(0.0);
+        let mut hi = Vec::with_capacity(n);
+        let mut counts = if nan > 0 { Vec::with_capacity(n + 1) } else { Vec::new() };
+        let mut bad = 0u32;
+        if nan > 0 {
+            counts.push(0);
+        }
+        let mut last = first;
+        for &v in x {
+            if v.is_nan() {
+                bad += 1;
+                hi.push(last);
+            } else {
+                last = v;
+                hi.push(v);
+            }
+            if nan > 0 {
+                counts.push(bad);
+            }
+        }
+        let gaps = if nan > 0 { Gaps::Point(counts) } else { Gaps::None };
+        Series {
+            hi,
+            lo: vec![0.0; n],
+            gaps,
+            tau0,
+            data_type: DataType::Angle,
+            n_input: n,
+            unit2: 1.0 / (tau0 * tau0),
+        }
+    }
+
+    /// Number of angle points N.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.hi.len()
+    }
+
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.hi.is_empty()
+    }
+
+    /// The angle point `p` as a double-double.
+    #[inline]
+    pub fn point(&self, p: usize) -> Dd {
+        Dd { hi: self.hi[p], lo: self.lo[p] }
+    }
+
+    /// Record length T in seconds: `M tau0` for rate data, `(N-1) tau0` for angle data.
+    pub fn record_seconds(&self) -> f64 {
+        (self.len().saturating_sub(1)) as f64 * self.tau0
+    }
+
+    /// Prefix sums of the angle points, `P[k] = x_0 + ... + x_{k-1}` (N+1 values), in
+    /// double-double. The sum over `m` consecutive points is then `P[j+m] - P[j]`, which turns the
+    /// modified variance's inner sum into a third difference of `P`.
+    pub fn prefix(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.len();
+        let mut ph = Vec::with_capacity(n + 1);
+        let mut pl = Vec::with_capacity(n + 1);
+        ph.push(0.0);
+        pl.push(0.0);
+        let mut acc = Dd::ZERO;
+        for p in 0..n {
+            acc.add_dd(self.point(p));
+            ph.push(acc.hi);
+            pl.push(acc.lo);
+        }
+        (ph, pl)
+    }
+
+    /// Rate samples of the input (for angle input: first differences divided by tau0), with NaN
+    /// where a sample is missing. Used by kurtosis and noise identification.
+    pub fn rate_at(&self, k: usize) -> f64 {
+        // rate between points k and k+1, in rate x samples per sample = rate units (minus mean)
+        if !self.gaps.span_ok(k, k + 1) {
+            return f64::NAN;
+        }
+        let d = self.point(k + 1).sub(self.point(k)).value();
+        match self.data_type {
+            DataType::Rate => d,
+            DataType::Angle => d / self.tau0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rate_to_angle_removes_mean() {
+        let s = Series::new(&[1.0, 2.0, 3.0], 1.0, DataType::Rate).unwrap();
+        let x: Vec<f64> = (0..s.len()).map(|p| s.point(p).value()).collect();
+        assert_eq!(x, vec![0.0, -1.0, -1.0, 0.0]);
+        assert!(s.gaps.is_none());
+    }
+
+    #[test]
+    fn bad_inputs_are_typed_errors() {
+        assert!(matches!(Series::new(&[], 1.0, DataType::Rate), Err(CoreError::TooShort { .. })));
+        assert!(matches!(
+            Series::new(&[1.0, f64::INFINITY], 1.0, DataType::Rate),
+            Err(CoreError::NonFinite { index: 1, .. })
+        ));
+        assert!(matches!(Series::new(&[f64::NAN; 4], 1.0, DataType::Rate), Err(CoreError::NoFiniteData { len: 4 })));
+        for r in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(Series::new(&[1.0, 2.0], r, DataType::Rate), Err(CoreError::InvalidArgument { name: "rate", .. })));
+        }
+        assert!(DataType::parse("banana").is_err());
+    }
+
+    #[test]
+    fn rate_gaps_are_counted_between_points() {
+        let s = Series::new(&[1.0, f64::NAN, 3.0, 4.0], 1.0, DataType::Rate).unwrap();
+        // rate 2 (index 1) lies between points 1 and 2
+        assert!(s.gaps.span_ok(0, 1));
+        assert!(!s.gaps.span_ok(1, 2));
+        assert!(!s.gaps.span_ok(0, 4));
+        assert!(s.gaps.span_ok(2, 4));
+    }
+}

@@ -1,0 +1,38 @@
+"""dynavar: dynamic and kurtosis-adaptive Allan and total variance for gyroscopes and clocks.
+
+Static estimators (drop-in for allantools): :func:`adev`, :func:`oadev`, :func:`mdev`,
+:func:`tdev`, :func:`hdev`, :func:`ohdev`, :func:`totdev`; confidence intervals with
+:func:`confidence`.
+"""
+
+from ._core import __version__
+from .confidence import Confidence, confidence
+from .errors import (
+    DynavarError,
+    InternalError,
+    InvalidArgumentError,
+    NoFiniteDataError,
+    NonFiniteError,
+    TooShortError,
+)
+from .static import StaticResult, adev, hdev, mdev, oadev, ohdev, tdev, totdev
+
+__all__ = [
+    "__version__",
+    "adev",
+    "oadev",
+    "mdev",
+    "tdev",
+    "hdev",
+    "ohdev",
+    "totdev",
+    "StaticResult",
+    "confidence",
+    "Confidence",
+    "DynavarError",
+    "InvalidArgumentError",
+    "NonFiniteError",
+    "TooShortError",
+    "NoFiniteDataError",
+    "InternalError",
+]

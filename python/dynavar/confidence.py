@@ -1,0 +1,274 @@
+"""Noise identification, equivalent degrees of freedom and confidence intervals.
+
+* Noise classes come from the core (lag-1 autocorrelation with a B1-ratio fallback; see
+  ``crates/dynavar-core/src/noise_id.rs``).
+* EDF of the Allan and Hadamard families follows Greenhall and Riley, "Uncertainty of
+  stability variances based on finite differences", 35th PTTI Meeting (2003), the algorithm
+  Stable32 uses: equations (7)-(10) of that paper with its Tables 1-3 for large M.
+* EDF of TOTVAR: ``b T/tau - c`` (NIST SP 1065 Table 11; ALGORITHMS.md section 2).
+* Intervals: ``var * edf / chi2.ppf((1 +- p)/2, edf)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.special import comb
+from scipy.stats import chi2
+
+from . import _core
+from .errors import InvalidArgumentError
+
+NOISE_NAMES = {2: "white PM", 1: "flicker PM", 0: "white FM", -1: "flicker FM", -2: "random-walk FM"}
+
+# Greenhall & Riley (2003), Table 1: modified variances (F = 1), rows alpha = 2..-4, columns d = 1..3.
+_TABLE1 = {
+    2: ((2 / 3, 1 / 3), (7 / 9, 1 / 2), (22 / 25, 2 / 3)),
+    1: ((0.840, 0.345), (0.997, 0.616), (1.141, 0.843)),
+    0: ((1.079, 0.368), (1.033, 0.607), (1.184, 0.848)),
+    -1: (None, (1.048, 0.534), (1.180, 0.816)),
+    -2: (None, (1.302, 0.535), (1.175, 0.777)),
+    -3: (None, None, (1.194, 0.703)),
+    -4: (None, None, (1.489, 0.702)),
+}
+# Table 2: unmodified variances (F = m).
+_TABLE2 = {
+    2: ((3 / 2, 1 / 2), (35 / 18, 1.0), (231 / 100, 3 / 2)),
+    1: ((78.6, 25.2), (790.0, 410.0), (9950.0, 6520.0)),
+    0: ((2 / 3, 1 / 6), (2 / 3, 1 / 3), (7 / 9, 1 / 2)),
+    -1: (None, (0.852, 0.375), (0.997, 0.617)),
+    -2: (None, (1.079, 0.368), (1.033, 0.607)),
+    -3: (None, None, (1.053, 0.553)),
+    -4: (None, None, (1.302, 0.535)),
+}
+# Table 3: alpha = 1, unmodified: (b0, b1) per d.
+_TABLE3 = ((6.0, 4.0), (15.23, 12.0), (47.8, 40.0))
+
+# NIST SP 1065 Table 11 (TOTVAR EDF = b T/tau - c) for alpha = 0, -1, -2.
+_TOTVAR_EDF = {0: (1.50, 0.0), -1: (1.17, 0.22), -2: (0.93, 0.36)}
+# TOTVAR bias a (E[TOTVAR] = AVAR (1 - a tau/T)).
+_TOTVAR_BIAS = {-1: 1.0 / (3.0 * math.log(2.0)), -2: 0.75}
+
+# estimator -> (d, F is m (unmodified), S is m (overlapping), dmax for noise id)
+_FAMILY = {
+    "adev": (2, True, False, 2),
+    "oadev": (2, True, True, 2),
+    "mdev": (2, False, True, 2),
+    "tdev": (2, False, True, 2),
+    "hdev": (3, True, False, 3),
+    "ohdev": (3, True, True, 3),
+    "totdev": (2, True, True, 2),
+}
+
+
+def _sw(t: float, alpha: int) -> float:
+    """Greenhall & Riley eq. (7)."""
+    if alpha in (1, -1, -3):
+        if t == 0:
+            return 0.0
+        return t ** (3 - alpha) * math.log(abs(t)) if alpha != 1 else t * t * math.log(abs(t))
+    return {2: -abs(t), 0: abs(t) ** 3, -2: abs(t) ** 5, -4: abs(t) ** 7}[alpha]
+
+
+def _sx(t: float, F: float, alpha: int) -> float:
+    """Eq. (8): F = inf is the limit sw(t, alpha + 2)."""
+    if math.isinf(F):
+        return _sw(t, alpha + 2)
+    return F * F * (2 * _sw(t, alpha) - _sw(t - 1 / F, alpha) - _sw(t + 1 / F, alpha))
+
+
+def _sz(t: float, F: float, alpha: int, d: int) -> float:
+    """Eq. (9): the d-th central difference, sum_k (-1)^k C(2d, d+k) sx(t + k)."""
+    return sum((-1) ** abs(k) * comb(2 * d, d + k, exact=True) * _sx(t + k, F, alpha) for k in range(-d, d + 1))
+
+
+def _basic_sum(J: float, M: float, S: float, F: float, alpha: int, d: int) -> float:
+    """Eq. (10)."""
+    J = int(J)
+    total = _sz(0.0, F, alpha, d) ** 2 + (1 - J / M) * _sz(J / S, F, alpha, d) ** 2
+    for j in range(1, J):
+        total += 2 * (1 - j / M) * _sz(j / S, F, alpha, d) ** 2
+    return total
+
+
+@lru_cache(maxsize=4096)
+def edf_greenhall(alpha: int, d: int, m: int, N: int, overlapping: bool, modified: bool) -> float:
+    """Equivalent degrees of freedom of a d-th difference variance (Greenhall & Riley 2003).
+
+    Parameters
+    ----------
+    alpha : int
+        Noise class, ``alpha + 2 d > 1``.
+    d : int
+        1, 2 (Allan family) or 3 (Hadamard family).
+    m : int
+        Averaging factor.
+    N : int
+        Number of phase points.
+    overlapping : bool
+        Stride 1 (overlapping estimator) rather than stride m.
+    modified : bool
+        Modified (MVAR/TVAR) rather than unmodified variance.
+    """
+    alpha = int(alpha)
+    if alpha + 2 * d <= 1:
+        raise InvalidArgumentError(f"alpha={alpha} is out of range for a d={d} variance (needs alpha + 2d > 1)")
+    F = 1.0 if modified else float(m)
+    S = float(m) if overlapping else 1.0
+    L = m / F + m * d
+    M = 1 + math.floor(S * (N - L) / m)
+    if M < 1:
+        return float("nan")
+    J = min(M, (d + 1) * S)
+    J_MAX = 100
+    r = M / S
+    if modified:
+        if J <= J_MAX:
+            inv = _basic_sum(J, M, S, 1.0, alpha, d) / (_sz(0, 1.0, alpha, d) ** 2 * M)
+        elif r > d + 1:
+            a0, a1 = _TABLE1[alpha][d - 1]
+            inv = (a0 - a1 / r) / r
+        else:
+            mp = J_MAX / r
+            inv = _basic_sum(J_MAX, J_MAX, mp, 1.0, alpha, d) / (_sz(0, 1.0, alpha, d) ** 2 * J_MAX)
+    elif alpha <= 0:
+        if J <= J_MAX:
+            Fp = float(m) if m * (d + 1) <= J_MAX else math.inf
+            inv = _basic_sum(J, M, S, Fp, alpha, d) / (_sz(0, Fp, alpha, d) ** 2 * M)
+        elif r > d + 1:
+            a0, a1 = _TABLE2[alpha][d - 1]
+            inv = (a0 - a1 / r) / r
+        else:
+            mp = J_MAX / r
+            inv = _basic_sum(J_MAX, J_MAX, mp, math.inf, alpha, d) / (_sz(0, math.inf, alpha, d) ** 2 * J_MAX)
+    elif alpha == 1:
+        if J <= J_MAX:
+            inv = _basic_sum(J, M, S, float(m), 1, d) / (_sz(0, float(m), 1, d) ** 2 * M)
+        else:
+            b0, b1 = _TABLE3[d - 1]
+            if r > d + 1:
+                a0, a1 = _TABLE2[1][d - 1]
+                inv = (a0 - a1 / r) / ((b0 + b1 * math.log(m)) ** 2 * r)
+            else:
+                mp = J_MAX / r
+                inv = _basic_sum(J_MAX, J_MAX, mp, mp, 1, d) / ((b0 + b1 * math.log(m)) ** 2 * J_MAX)
+    else:  # alpha == 2, unmodified
+        K = math.ceil(r)
+        if K <= d:
+            inv = _basic_sum(J, M, S, float(m), 2, d) / (_sz(0, float(m), 2, d) ** 2 * M)
+        else:
+            a0 = comb(4 * d, 2 * d, exact=True) / comb(2 * d, d, exact=True) ** 2
+            a1 = d / 2.0
+            inv = (a0 - a1 / r) / M
+    return 1.0 / inv
+
+
+def edf_totvar(alpha: int, m: int, N: int, rate: float = 1.0) -> float:
+    """EDF of TOTVAR: ``b T/tau - c`` for white, flicker and random-walk FM (NIST SP 1065),
+    the OAVAR EDF for the PM noises. ``T = (N - 1)/rate`` is the record length."""
+    alpha = int(alpha)
+    if alpha in _TOTVAR_EDF:
+        b, c = _TOTVAR_EDF[alpha]
+        return b * (N - 1) / m - c
+    return edf_greenhall(alpha, 2, m, N, True, False)
+
+
+def totvar_bias(alpha, taus, record_seconds: float) -> np.ndarray:
+    """The factor ``1 - a tau/T`` by which TOTVAR underestimates AVAR, per tau."""
+    alpha = np.asarray(alpha)
+    a = np.array([_TOTVAR_BIAS.get(int(k), 0.0) for k in alpha])
+    return 1.0 - a * np.asarray(taus) / record_seconds
+
+
+def identify_noise(res) -> np.ndarray:
+    """Integer noise class alpha at each tau of a static result (lag-1 ACF, B1 fallback)."""
+    if res._data is None:
+        raise InvalidArgumentError("this result carries no data to identify the noise from; pass alpha=")
+    dmax = _FAMILY[res.estimator][3]
+    alpha, _, _ = _core.noise_id(res._data, res.rate, res.data_type, [int(m) for m in res.m], dmax)
+    return alpha.astype(np.int64)
+
+
+def edf(res, alpha) -> np.ndarray:
+    """EDF of each value of a static result for the given noise classes (array or scalar)."""
+    alpha = np.broadcast_to(np.asarray(alpha, dtype=np.int64), res.m.shape)
+    d, unmod, overl, _ = _FAMILY[res.estimator]
+    N = res.n_phase
+    out = np.empty(res.m.shape)
+    for i, (m, a) in enumerate(zip(res.m, alpha)):
+        if res.estimator == "totdev":
+            out[i] = edf_totvar(int(a), int(m), N)
+        else:
+            out[i] = edf_greenhall(int(a), d, int(m), N, overl, not unmod)
+    return out
+
+
+@dataclass
+class Confidence:
+    """Confidence intervals of a static result.
+
+    Attributes
+    ----------
+    taus : ndarray, shape (T,)
+        Averaging times in seconds.
+    devs : ndarray, shape (T,)
+        The deviations the intervals are around.
+    lo, hi : ndarray, shape (T,)
+        Lower and upper bounds of the deviation at the given level.
+    edf : ndarray, shape (T,)
+        Equivalent degrees of freedom.
+    alpha : ndarray of int, shape (T,)
+        Noise class used at each tau.
+    level : float
+        Confidence level (0.683 is one sigma).
+    """
+
+    taus: np.ndarray
+    devs: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    edf: np.ndarray
+    alpha: np.ndarray
+    level: float
+
+
+def interval(devs, edf_values, level: float):
+    """Chi-square interval of deviations with `edf_values` degrees of freedom."""
+    devs = np.asarray(devs, dtype=float)
+    e = np.asarray(edf_values, dtype=float)
+    lo = devs * np.sqrt(e / chi2.ppf((1 + level) / 2, e))
+    hi = devs * np.sqrt(e / chi2.ppf((1 - level) / 2, e))
+    return lo, hi
+
+
+def confidence(res, level: float = 0.683, alpha=None) -> Confidence:
+    """Confidence intervals for a static result.
+
+    Parameters
+    ----------
+    res : StaticResult
+        From :func:`dynavar.oadev` and friends.
+    level : float, default 0.683
+        Confidence level in (0, 1).
+    alpha : int or array_like of int, optional
+        Noise class per tau (2 white PM ... -2 random-walk FM); identified from the data when
+        omitted. For a bias-corrected TOTDEV the classes of the correction are reused.
+
+    Returns
+    -------
+    Confidence
+    """
+    if not (isinstance(level, (int, float)) and 0 < level < 1):
+        raise InvalidArgumentError(f"level={level!r} must be a number in (0, 1)")
+    if alpha is None:
+        alpha = res.alpha if res.alpha is not None else identify_noise(res)
+    alpha = np.broadcast_to(np.asarray(alpha, dtype=np.int64), res.m.shape).copy()
+    bad = (alpha < -2) | (alpha > 2)
+    if bad.any():
+        raise InvalidArgumentError(f"alpha={alpha[bad][0]} is not a noise class in -2..2")
+    e = edf(res, alpha)
+    lo, hi = interval(res.devs, e, level)
+    return Confidence(taus=res.taus, devs=res.devs, lo=lo, hi=hi, edf=e, alpha=alpha, level=level)

@@ -1,0 +1,25 @@
+"""The exceptions dynavar raises.
+
+Every input error is a :class:`DynavarError`, itself a :class:`ValueError`, so
+``except ValueError`` keeps working; the subclasses say what kind of problem it was.
+A bug in the compiled core surfaces as :class:`InternalError` (a :class:`RuntimeError`),
+never as a crash of the interpreter.
+"""
+
+from ._core import (  # noqa: F401  (re-exported)
+    DynavarError,
+    InternalError,
+    InvalidArgumentError,
+    NoFiniteDataError,
+    NonFiniteError,
+    TooShortError,
+)
+
+__all__ = [
+    "DynavarError",
+    "InvalidArgumentError",
+    "NonFiniteError",
+    "TooShortError",
+    "NoFiniteDataError",
+    "InternalError",
+]

@@ -1,0 +1,196 @@
+"""Static Allan-family estimators with allantools' call signature.
+
+All seven share one code path (:func:`_static`): convert the arguments, call the compiled core
+once, wrap the arrays. The formulas are in ``crates/dynavar-core/src/estimator.rs`` and in
+ALGORITHMS.md section 2 (NIST SP 1065 definitions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+from ._input import as_data, as_data_type, as_rate, as_taus
+
+ESTIMATORS = ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev")
+
+_LONG_NAMES = {
+    "adev": "Allan deviation",
+    "oadev": "overlapping Allan deviation",
+    "mdev": "modified Allan deviation",
+    "tdev": "time deviation",
+    "hdev": "Hadamard deviation",
+    "ohdev": "overlapping Hadamard deviation",
+    "totdev": "total deviation",
+}
+
+
+@dataclass(repr=False)
+class StaticResult:
+    """Result of a static estimator; unpacks like allantools as ``taus, devs, errs, ns``.
+
+    Attributes
+    ----------
+    taus : ndarray, shape (T,)
+        Averaging times in seconds.
+    devs : ndarray, shape (T,)
+        Deviations, in the unit of the rate data (for ``tdev``: in the unit of angle data).
+    errs : ndarray, shape (T,)
+        allantools-compatible standard error ``devs / sqrt(ns)``; see
+        :func:`dynavar.confidence` for real confidence intervals.
+    ns : ndarray of int64, shape (T,)
+        Number of terms behind each value.
+    m : ndarray of int64, shape (T,)
+        Averaging factors, ``taus = m / rate``.
+    estimator : str
+        Which estimator produced it.
+    rate : float
+        Sampling rate in Hz.
+    data_type : str
+        ``"freq"`` (rate) or ``"phase"`` (angle).
+    n_samples : int
+        Number of input samples.
+    alpha : ndarray of int or None
+        Noise class per tau used for the bias correction (``totdev(bias_correction=True)``).
+    bias_corrected : bool
+        Whether the TOTVAR bias correction was applied.
+    """
+
+    taus: np.ndarray
+    devs: np.ndarray
+    errs: np.ndarray
+    ns: np.ndarray
+    m: np.ndarray
+    estimator: str
+    rate: float
+    data_type: str
+    n_samples: int
+    alpha: np.ndarray | None = None
+    bias_corrected: bool = False
+    _data: np.ndarray | None = field(default=None, repr=False)
+
+    def __iter__(self):
+        return iter((self.taus, self.devs, self.errs, self.ns))
+
+    def __len__(self):
+        return 4
+
+    def __getitem__(self, i):
+        return (self.taus, self.devs, self.errs, self.ns)[i]
+
+    @property
+    def n_phase(self) -> int:
+        """Number of angle (phase) points N the estimator worked on."""
+        return self.n_samples + 1 if self.data_type == "freq" else self.n_samples
+
+    @property
+    def record_seconds(self) -> float:
+        """Record length T in seconds (``(N-1) / rate``)."""
+        return (self.n_phase - 1) / self.rate
+
+    def __repr__(self) -> str:
+        return (
+            f"StaticResult({self.estimator}: {len(self.taus)} taus from {self.taus[:1]} to "
+            f"{self.taus[-1:]} s, n_samples={self.n_samples}, rate={self.rate} Hz)"
+        )
+
+
+def _static(estimator: str, data, rate, data_type, taus) -> StaticResult:
+    arr = as_data(data)
+    dt = as_data_type(data_type)
+    r = as_rate(rate)
+    kind, seconds = as_taus(taus)
+    m, t, devs, ns = _core.static_dev(arr, r, dt, estimator, kind, seconds)
+    ns = ns.astype(np.int64)
+    return StaticResult(
+        taus=t,
+        devs=devs,
+        errs=devs / np.sqrt(ns),
+        ns=ns,
+        m=m.astype(np.int64),
+        estimator=estimator,
+        rate=r,
+        data_type=dt,
+        n_samples=arr.size,
+        _data=arr,
+    )
+
+
+_DOC = """{long} of `data`.
+
+Parameters
+----------
+data : array_like, shape (M,)
+    Samples; NaN marks a missing sample (terms touching it are left out and not counted).
+rate : float, default 1.0
+    Sampling rate in Hz (samples per second).
+data_type : {{"freq", "rate", "phase", "angle"}}, default "freq"
+    ``"freq"``/``"rate"``: rate samples (gyro output, fractional frequency);
+    ``"phase"``/``"angle"``: integrated angle or time error.
+taus : {{"octave", "decade", "all"}} or array_like of float, default "octave"
+    Averaging times: a grid keyword or times in seconds (rounded to the nearest multiple of
+    ``1/rate``; those beyond the estimator's range are dropped).
+
+Returns
+-------
+StaticResult
+    Unpacks as ``taus, devs, errs, ns`` like allantools.
+
+Raises
+------
+ValueError
+    (:class:`dynavar.DynavarError`) for empty, too short, all-NaN, infinite or 2-D data, a
+    rate that is not a finite positive number, or an unknown keyword.
+"""
+
+
+def _make(name: str):
+    def fn(data, rate=1.0, data_type="freq", taus="octave"):
+        return _static(name, data, rate, data_type, taus)
+
+    fn.__name__ = fn.__qualname__ = name
+    fn.__doc__ = _DOC.format(long=_LONG_NAMES[name].capitalize())
+    return fn
+
+
+adev = _make("adev")
+oadev = _make("oadev")
+mdev = _make("mdev")
+tdev = _make("tdev")
+hdev = _make("hdev")
+ohdev = _make("ohdev")
+
+
+def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=False):
+    """Total deviation of `data` (Howe 2000; NIST SP 1065 eq. 25).
+
+    The angle series is extended by an inverted mirror at both ends and the overlapping Allan
+    variance is taken over the N-2 centre points; values are reported up to ``tau <= T/2``.
+
+    Parameters
+    ----------
+    data, rate, data_type, taus
+        As for :func:`oadev`.
+    bias_correction : bool, default False
+        Divide TOTVAR by its bias ``1 - a tau/T`` for the noise type identified at each tau
+        (``a = 0`` for PM noises and white FM, ``1/(3 ln 2)`` for flicker FM, 0.75 for
+        random-walk FM; ALGORITHMS.md section 2), as Stable32 reports it.
+
+    Returns
+    -------
+    StaticResult
+        With ``alpha`` (the identified noise classes) and ``bias_corrected=True`` when corrected.
+    """
+    res = _static("totdev", data, rate, data_type, taus)
+    if bias_correction:
+        from .confidence import identify_noise, totvar_bias
+
+        alpha = identify_noise(res)
+        bias = totvar_bias(alpha, res.taus, res.record_seconds)
+        res.devs = res.devs / np.sqrt(bias)
+        res.errs = res.devs / np.sqrt(res.ns)
+        res.alpha = alpha
+        res.bias_corrected = True
+    return res
