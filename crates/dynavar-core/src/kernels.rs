@@ -7,12 +7,13 @@
 //! * the modified variance's inner sum `sum_{i=j}^{j+m-1} d2(i, m)`, which is `d3(j, m)` of the
 //!   prefix sums `P` of the angle points (`P[k] = x_0 + ... + x_{k-1}`).
 //!
-//! The high parts are combined with [`two_sum`] so that no digit is lost to the size of the
-//! points: the result is the exact difference of the stored values, rounded once.
+//! The points are split on a common grid ([`crate::series::split_on_grid`]), so the high parts
+//! combine exactly with plain additions and the low parts add the remainder: the result is the
+//! exact difference of the stored values, rounded once, for a few additions per term.
 //! The sums of squares run over fixed-size chunks in parallel (rayon); the chunk partials are
 //! added in a fixed order, so results do not depend on thread scheduling.
 
-use crate::dd::{two_sum, Dd};
+use crate::dd::Dd;
 use crate::series::Gaps;
 use rayon::prelude::*;
 
@@ -26,23 +27,17 @@ pub struct SumN {
     pub n: u64,
 }
 
-/// `x_{i+2m} - 2 x_{i+m} + x_i` from split points, exact up to one rounding.
+/// `x_{i+2m} - 2 x_{i+m} + x_i` from grid-split points: the `hi` combination is exact.
 #[inline(always)]
 pub fn d2_parts(h0: f64, h1: f64, h2: f64, l0: f64, l1: f64, l2: f64) -> f64 {
-    let (s, e1) = two_sum(h2, -2.0 * h1);
-    let (t, e2) = two_sum(s, h0);
-    t + ((e1 + e2) + (l2 - 2.0 * l1 + l0))
+    ((h2 - 2.0 * h1) + h0) + ((l2 - 2.0 * l1) + l0)
 }
 
-/// `x_{i+3m} - 3 x_{i+2m} + 3 x_{i+m} - x_i` from split points, exact up to one rounding.
+/// `x_{i+3m} - 3 x_{i+2m} + 3 x_{i+m} - x_i` from grid-split points: the `hi` combination is exact.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn d3_parts(h0: f64, h1: f64, h2: f64, h3: f64, l0: f64, l1: f64, l2: f64, l3: f64) -> f64 {
-    let (a, ea) = two_sum(h3, -h0);
-    let (b, eb) = two_sum(h2, -h1);
-    // 3b = 2b + b exactly as p + ep
-    let (p, ep) = two_sum(2.0 * b, b);
-    let (s, es) = two_sum(a, -p);
-    s + ((es + ea - ep - 3.0 * eb) + ((l3 - l0) - 3.0 * (l2 - l1)))
+    ((h3 - h0) - 3.0 * (h2 - h1)) + ((l3 - l0) - 3.0 * (l2 - l1))
 }
 
 /// Second differences at lag `m` of the points `(hi, lo)`.
@@ -108,6 +103,45 @@ fn lanes_sum_sq(len: usize, f: impl Fn(usize) -> f64) -> f64 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
+/// The gap-free, stride-1 inner loops, compiled twice: for the baseline target and, selected at
+/// run time, for AVX2 (same arithmetic, wider registers).
+macro_rules! multiversion {
+    ($name:ident, $body:ident, ($($arg:ident : $ty:ty),*)) => {
+        fn $name($($arg: $ty),*) -> f64 {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    #[target_feature(enable = "avx2")]
+                    unsafe fn wide($($arg: $ty),*) -> f64 {
+                        $body($($arg),*)
+                    }
+                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            $body($($arg),*)
+        }
+    };
+}
+
+#[inline(always)]
+fn d2_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64 {
+    let (h0, h1, h2) = (&h[a..a + len], &h[a + m..a + m + len], &h[a + 2 * m..a + 2 * m + len]);
+    let (l0, l1, l2) = (&l[a..a + len], &l[a + m..a + m + len], &l[a + 2 * m..a + 2 * m + len]);
+    lanes_sum_sq(len, |k| d2_parts(h0[k], h1[k], h2[k], l0[k], l1[k], l2[k]))
+}
+
+#[inline(always)]
+fn d3_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64 {
+    let s = |o: usize| a + o..a + o + len;
+    let (h0, h1, h2, h3) = (&h[s(0)], &h[s(m)], &h[s(2 * m)], &h[s(3 * m)]);
+    let (l0, l1, l2, l3) = (&l[s(0)], &l[s(m)], &l[s(2 * m)], &l[s(3 * m)]);
+    lanes_sum_sq(len, |k| d3_parts(h0[k], h1[k], h2[k], h3[k], l0[k], l1[k], l2[k], l3[k]))
+}
+
+multiversion!(d2_block, d2_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
+multiversion!(d3_block, d3_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
+
 /// Runs `f(lo, hi)` over `0..n` in chunks (in parallel when there are several) and adds the
 /// partials in chunk order.
 pub fn chunked(n: usize, f: impl Fn(usize, usize) -> SumN + Sync) -> SumN {
@@ -144,10 +178,7 @@ pub fn allan_range(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, t0: usiz
         let (a, b) = (a + t0, b + t0);
         if gaps.is_none() && stride == 1 {
             let len = b - a;
-            let (h0, h1, h2) = (&x.hi[a..a + len], &x.hi[a + m..a + m + len], &x.hi[a + 2 * m..a + 2 * m + len]);
-            let (l0, l1, l2) = (&x.lo[a..a + len], &x.lo[a + m..a + m + len], &x.lo[a + 2 * m..a + 2 * m + len]);
-            let s = lanes_sum_sq(len, |k| d2_parts(h0[k], h1[k], h2[k], l0[k], l1[k], l2[k]));
-            SumN { sum: s, n: len as u64 }
+            SumN { sum: d2_block(x.hi, x.lo, a, len, m), n: len as u64 }
         } else {
             let mut s = 0.0;
             let mut cnt = 0;
@@ -182,12 +213,7 @@ pub fn hadamard_range(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, span:
         let (a, b) = (a + t0, b + t0);
         if gaps.is_none() && stride == 1 {
             let len = b - a;
-            let h = |o: usize| &x.hi[a + o..a + o + len];
-            let l = |o: usize| &x.lo[a + o..a + o + len];
-            let (h0, h1, h2, h3) = (h(0), h(m), h(2 * m), h(3 * m));
-            let (l0, l1, l2, l3) = (l(0), l(m), l(2 * m), l(3 * m));
-            let s = lanes_sum_sq(len, |k| d3_parts(h0[k], h1[k], h2[k], h3[k], l0[k], l1[k], l2[k], l3[k]));
-            SumN { sum: s, n: len as u64 }
+            SumN { sum: d3_block(x.hi, x.lo, a, len, m), n: len as u64 }
         } else {
             let mut s = 0.0;
             let mut cnt = 0;
@@ -246,17 +272,19 @@ pub fn total_term(x: Points<'_>, gaps: &Gaps, i: usize, m: usize) -> Option<f64>
     if !gaps.points_ok(&pts[..k]) {
         return None;
     }
-    let mut acc = Dd::ZERO;
+    // grid-split points: the hi combination (coefficients summing to at most 8 in magnitude)
+    // is exact in plain arithmetic
+    let (mut h, mut l) = (0.0, 0.0);
     for (w, pp) in &parts {
         for &(c, p) in pp {
-            let coef = w * c; // one of 0, +-1, +-2, +-4: exact scalings
+            let coef = w * c;
             if coef != 0.0 {
-                acc.add(coef * x.hi[p]);
-                acc.add(coef * x.lo[p]);
+                h += coef * x.hi[p];
+                l += coef * x.lo[p];
             }
         }
     }
-    Some(acc.value())
+    Some(h + l)
 }
 
 /// Sum of the squared reflected total-variance terms, i.e. those with `i - m < 0` or
@@ -299,13 +327,27 @@ mod tests {
 
     #[test]
     fn d2_and_d3_are_exact_on_huge_offsets() {
-        // points 1e17 + small integers: naive f64 arithmetic would lose them
-        let base = 1e17;
-        let pts = [base, base + 16.0, base + 48.0, base + 96.0];
-        let lo = [0.0; 4];
-        let x = Points { hi: &pts, lo: &lo };
-        assert_eq!(x.d2(0, 1), 48.0 - 32.0);
-        assert_eq!(x.d3(0, 1), 96.0 - 3.0 * 48.0 + 3.0 * 16.0);
+        // angle points 2^50 + k/4 and small ones mixed: every d2/d3 has an exact integer value
+        // (in quarters) that naive f64 arithmetic on the raw points would lose
+        let mut seed = 99u64;
+        let q: Vec<i64> = (0..400)
+            .map(|i| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let small = (seed >> 40) as i64 % 1000 - 500;
+                if i % 97 == 0 { small } else { (1i64 << 52) + small }
+            })
+            .collect();
+        let x: Vec<f64> = q.iter().map(|&v| v as f64 / 4.0).collect();
+        let s = Series::new(&x, 1.0, DataType::Angle).unwrap();
+        let p = Points { hi: &s.hi, lo: &s.lo };
+        for m in [1usize, 3, 50] {
+            for i in 0..x.len() - 3 * m {
+                let d2 = q[i + 2 * m] - 2 * q[i + m] + q[i];
+                let d3 = q[i + 3 * m] - 3 * q[i + 2 * m] + 3 * q[i + m] - q[i];
+                assert_eq!(p.d2(i, m), d2 as f64 / 4.0);
+                assert_eq!(p.d3(i, m), d3 as f64 / 4.0);
+            }
+        }
     }
 
     #[test]

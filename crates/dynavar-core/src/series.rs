@@ -5,9 +5,15 @@
 //! `x_0 = 0`, `x_k = x_{k-1} + (y_k - mean(y))`,
 //!
 //! kept in units of rate x samples (the factor `tau0` cancels in every normalised statistic and
-//! is applied once, at the end). The running sum is carried in double-double and each point is
-//! stored as `hi + lo`, so a second difference formed from the stored points is exact to the last
-//! bit whatever the bias, drift or length of the record. Angle data are stored as given (`lo = 0`).
+//! is applied once, at the end). The running sum is carried in double-double (an error-free
+//! `two_sum` per step), and each point is then stored as `hi + lo` **on a common grid**: every
+//! `hi` is an integer multiple `n 2^k` with `|n| < 2^49`, and `lo` holds the rest (see
+//! [`split_on_grid`]). Any signed combination of up to eight such `hi` with small integer
+//! coefficients (the second and third differences, the total variance's reflected terms) is then
+//! computed *exactly* by plain floating-point additions, and the `lo` combination adds what the grid
+//! left out with an error of about `2^-101` of the largest point. So a difference formed from the
+//! stored points is exact to the last bit whatever the bias, drift, outliers or length of the
+//! record, at the cost of a handful of additions per term.
 //!
 //! NaN marks a missing sample. A missing rate sample contributes the mean (nothing, after mean
 //! removal) to the running sum and is recorded in [`Gaps`]; a missing angle point is filled with
@@ -15,6 +21,7 @@
 //! its count; the kernels ask [`Gaps`] which terms those are.
 
 use crate::dd::{two_sum, Dd};
+
 use crate::error::{CoreError, Result};
 
 /// Whether samples are rates (gyro output, fractional frequency) or angles (phase).
@@ -105,6 +112,35 @@ pub struct Series {
     pub unit2: f64,
 }
 
+/// Re-splits exact values `hi[p] + lo[p]` so that every `hi[p]` is a multiple of one power of
+/// two `2^k` with `|hi[p]| <= 2^(k+49)` (k from the largest `|hi|`), and `lo[p]` is the remainder.
+///
+/// Rounding to the grid, `hi - grid(hi)` and the scalings by `2^k` are exact, so the pair still
+/// sums to the same value (up to one rounding of `lo`, about `2^-101` of the largest point).
+/// With `|n| < 2^49`, `h2 - 2 h1 + h0`, `(h3 - h0) - 3 (h2 - h1)` and the total variance's
+/// eight-point reflected terms stay below `2^53` grid steps: exact in f64.
+pub fn split_on_grid(hi: &mut [f64], lo: &mut [f64]) {
+    use rayon::prelude::*;
+    let maxabs = hi.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+    if maxabs == 0.0 || !maxabs.is_finite() {
+        return;
+    }
+    let e = maxabs.log2().floor() as i32; // 2^e <= maxabs < 2^(e+1) (up to log2 rounding)
+    let k = e - 47; // |n| <= 2^(e+1-k) = 2^48 (one bit of slack for log2's rounding)
+    let scale = 2f64.powi(-k);
+    let step = 2f64.powi(k);
+    // round to nearest with the 1.5 * 2^52 trick (valid for |v| < 2^51; here |v| <= 2^49), which
+    // needs no rounding instruction and vectorises
+    const MAGIC: f64 = 6755399441055744.0;
+    hi.par_chunks_mut(1 << 16).zip(lo.par_chunks_mut(1 << 16)).for_each(|(h, l)| {
+        for (hv, lv) in h.iter_mut().zip(l.iter_mut()) {
+            let g = ((*hv * scale + MAGIC) - MAGIC) * step;
+            *lv += *hv - g;
+            *hv = g;
+        }
+    });
+}
+
 /// Checks the sampling rate (`rate` in Hz).
 pub fn check_rate(rate: f64) -> Result<f64> {
     if !rate.is_finite() || rate <= 0.0 {
@@ -132,20 +168,26 @@ fn scan(data: &[f64]) -> Result<usize> {
     Ok(nan)
 }
 
-/// Mean of the finite values (compensated).
+/// Mean of the finite values. Any constant would do for the statistics (they are blind to a
+/// rate offset); the mean keeps the angle small. Eight running sums per 4096-sample block.
 pub(crate) fn finite_mean(data: &[f64]) -> f64 {
-    let mut acc = Dd::ZERO;
+    let mut total = Dd::ZERO;
     let mut n = 0usize;
-    for &v in data {
-        if !v.is_nan() {
-            acc.add(v);
-            n += 1;
+    for block in data.chunks(4096) {
+        let mut acc = [0.0f64; 8];
+        let mut cnt = [0usize; 8];
+        for (i, &v) in block.iter().enumerate() {
+            let ok = !v.is_nan();
+            acc[i % 8] += if ok { v } else { 0.0 };
+            cnt[i % 8] += ok as usize;
         }
+        total.add(acc.iter().sum());
+        n += cnt.iter().sum::<usize>();
     }
     if n == 0 {
         0.0
     } else {
-        acc.value() / n as f64
+        total.value() / n as f64
     }
 }
 
@@ -167,25 +209,30 @@ impl Series {
         let mut lo = Vec::with_capacity(m + 1);
         hi.push(0.0);
         lo.push(0.0);
-        let mut acc = Dd::ZERO;
         let mut counts = if nan > 0 { Vec::with_capacity(m + 1) } else { Vec::new() };
         let mut bad = 0u32;
         if nan > 0 {
             counts.push(0);
         }
+        // hi carries the rounded running sum, lo the exact rounding errors (not renormalised: the
+        // dependency chain is one addition per sample)
+        let (mut acc_hi, mut acc_lo) = (0.0f64, 0.0f64);
         for &v in y {
             if v.is_nan() {
                 bad += 1;
             } else {
                 let (dh, dl) = two_sum(v, -mean);
-                acc.add_dd(Dd { hi: dh, lo: dl });
+                let (s, e) = two_sum(acc_hi, dh);
+                acc_hi = s;
+                acc_lo += e + dl;
             }
             if nan > 0 {
                 counts.push(bad);
             }
-            hi.push(acc.hi);
-            lo.push(acc.lo);
+            hi.push(acc_hi);
+            lo.push(acc_lo);
         }
+        split_on_grid(&mut hi, &mut lo);
         let gaps = if nan > 0 { Gaps::Rate(counts) } else { Gaps::None };
         Series { hi, lo, gaps, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0 }
     }
@@ -213,9 +260,11 @@ impl Series {
             }
         }
         let gaps = if nan > 0 { Gaps::Point(counts) } else { Gaps::None };
+        let mut lo = vec![0.0; n];
+        split_on_grid(&mut hi, &mut lo);
         Series {
             hi,
-            lo: vec![0.0; n],
+            lo,
             gaps,
             tau0,
             data_type: DataType::Angle,
@@ -255,12 +304,15 @@ impl Series {
         let mut pl = Vec::with_capacity(n + 1);
         ph.push(0.0);
         pl.push(0.0);
-        let mut acc = Dd::ZERO;
+        let (mut acc_hi, mut acc_lo) = (0.0f64, 0.0f64);
         for p in 0..n {
-            acc.add_dd(self.point(p));
-            ph.push(acc.hi);
-            pl.push(acc.lo);
+            let (s, e) = two_sum(acc_hi, self.hi[p]);
+            acc_hi = s;
+            acc_lo += e + self.lo[p];
+            ph.push(acc_hi);
+            pl.push(acc_lo);
         }
+        split_on_grid(&mut ph, &mut pl);
         (ph, pl)
     }
 

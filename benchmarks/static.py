@@ -1,0 +1,78 @@
+"""Static estimators: dynavar against allantools on the same data, side by side.
+
+Each (library, estimator, N) runs in a fresh subprocess so that its peak memory can be read
+from the kernel (VmHWM) without the other runs' allocations; the input is white rate noise
+with octave taus. Prints times, the speed ratio allantools/dynavar, and the extra peak memory
+of the call in units of the input array's size.
+
+    python benchmarks/static.py            # N = 1e5, 1e6, 1e7
+    python benchmarks/static.py --sizes 100000 1000000 --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) * 1024
+    return 0
+
+lib, name, n, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+y = np.random.default_rng(1).standard_normal(n)
+if lib == "dynavar":
+    import dynavar as mod
+else:
+    import allantools as mod
+fn = getattr(mod, name)
+fn(y[:1000], rate=1.0, data_type="freq", taus="octave")  # import and warm-up
+base = status("VmRSS")
+best = float("inf")
+for _ in range(repeat):
+    t = time.perf_counter()
+    fn(y, rate=1.0, data_type="freq", taus="octave")
+    best = min(best, time.perf_counter() - t)
+peak = status("VmHWM")
+print(json.dumps({"seconds": best, "extra_bytes": max(0, peak - base), "input_bytes": y.nbytes}))
+"""
+
+
+def run(lib, name, n, repeat):
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, lib, name, str(n), str(repeat)], capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000, 10_000_000])
+    ap.add_argument("--estimators", nargs="+", default=["oadev", "mdev", "totdev"])
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    print(f"{'estimator':<8} {'N':>10} {'dynavar s':>10} {'allantools s':>13} {'ratio':>8} {'dynavar mem':>12} {'allantools mem':>15}")
+    for name in args.estimators:
+        for n in args.sizes:
+            rep = args.repeat if n <= 1_000_000 else 1
+            d = run("dynavar", name, n, rep)
+            a = run("allantools", name, n, rep)
+            print(
+                f"{name:<8} {n:>10} {d['seconds']:>10.4f} {a['seconds']:>13.4f} {a['seconds'] / d['seconds']:>7.1f}x"
+                f" {d['extra_bytes'] / d['input_bytes']:>11.1f}x {a['extra_bytes'] / a['input_bytes']:>14.1f}x",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""EDF, noise identification, TOTVAR bias correction and intervals."""
+
+import math
+
+import allantools.ci as aci
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+import dynavar
+from dynavar.confidence import edf_greenhall, edf_totvar, interval, totvar_bias
+
+
+@pytest.mark.parametrize("d, overlapping, modified", [(2, False, False), (2, True, False), (2, True, True), (3, False, False), (3, True, False)])
+@pytest.mark.parametrize("alpha", [2, 1, 0, -1, -2])
+@pytest.mark.parametrize("m, N", [(1, 1001), (4, 1001), (16, 1001), (64, 1001), (3, 40), (100, 100_000), (1000, 200_000), (7, 5000)])
+def test_greenhall_edf_matches_allantools(d, overlapping, modified, alpha, m, N):
+    """allantools implements the same paper independently."""
+    if alpha + 2 * d <= 1:
+        pytest.skip("outside the algorithm's domain")
+    if not modified and alpha == 2 and math.ceil((1 + math.floor((m if overlapping else 1) * (N - m - m * d) / m)) / (m if overlapping else 1)) <= d:
+        pytest.skip("case allantools does not implement")
+    ours = edf_greenhall(alpha, d, m, N, overlapping, modified)
+    theirs = aci.edf_greenhall(alpha=alpha, d=d, m=m, N=N, overlapping=overlapping, modified=modified)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-9)
+
+
+def test_totvar_edf_table():
+    # NIST SP 1065: edf = b T/tau - c
+    assert edf_totvar(0, 10, 1001) == pytest.approx(1.5 * 100)
+    assert edf_totvar(-1, 10, 1001) == pytest.approx(1.17 * 100 - 0.22)
+    assert edf_totvar(-2, 10, 1001) == pytest.approx(0.93 * 100 - 0.36)
+
+
+def test_interval_is_chi_square():
+    lo, hi = interval([2.0], [10.0], 0.9)
+    assert lo[0] == pytest.approx(2.0 * math.sqrt(10 / chi2.ppf(0.95, 10)))
+    assert hi[0] == pytest.approx(2.0 * math.sqrt(10 / chi2.ppf(0.05, 10)))
+
+
+def test_bias_factor_closed_form():
+    taus = np.array([10.0, 100.0])
+    np.testing.assert_allclose(totvar_bias([-1, -2], taus, 1000.0), [1 - (10 / 1000) / (3 * math.log(2)), 1 - 0.75 * 100 / 1000])
+    np.testing.assert_allclose(totvar_bias([0, 2], taus, 1000.0), [1, 1])
+
+
+def test_bias_correction_on_random_walk_fm():
+    """Random-walk FM: corrected TOTDEV is plain TOTDEV / sqrt(1 - 0.75 tau/T) where identified as -2."""
+    y = np.cumsum(np.random.default_rng(4).standard_normal(20000))
+    plain = dynavar.totdev(y)
+    corr = dynavar.totdev(y, bias_correction=True)
+    assert corr.bias_corrected and corr.alpha is not None
+    rw = corr.alpha == -2
+    assert rw.sum() >= len(rw) - 2
+    T = len(y)
+    np.testing.assert_allclose(corr.devs[rw], plain.devs[rw] / np.sqrt(1 - 0.75 * plain.taus[rw] / T), rtol=1e-12)
+    # and the correction moves TOTDEV towards the (unbiased in expectation) OADEV at long tau
+    o = dynavar.oadev(y, taus=plain.taus)
+    k = -3
+    assert abs(corr.devs[k] - o.devs[k]) <= abs(plain.devs[k] - o.devs[k]) + 1e-15
+
+
+@pytest.mark.parametrize("kind, data_type, want", [("white", "freq", 0), ("white", "phase", 2), ("rw", "freq", -2)])
+def test_noise_identification_classes(kind, data_type, want):
+    w = np.random.default_rng(8).standard_normal(50_000)
+    data = np.cumsum(w) if kind == "rw" else w
+    res = dynavar.oadev(data, data_type=data_type, taus=[1, 4, 16, 64, 256])
+    ci = dynavar.confidence(res)
+    np.testing.assert_array_equal(ci.alpha, want)
+
+
+def test_intervals_cover_true_value_at_their_level():
+    """White FM of known AVAR sigma^2/tau: the 68.3 % interval covers it about 68 % of the time."""
+    rng = np.random.default_rng(12)
+    hits = 0
+    trials = 300
+    for _ in range(trials):
+        y = rng.standard_normal(2000)
+        res = dynavar.oadev(y, taus=[8])
+        ci = dynavar.confidence(res, alpha=0)
+        true = 1 / math.sqrt(8)
+        hits += ci.lo[0] <= true <= ci.hi[0]
+    assert 0.60 < hits / trials < 0.76
