@@ -7,6 +7,7 @@ Static estimators (drop-in for allantools): :func:`adev`, :func:`oadev`, :func:`
 
 from ._core import __version__
 from .confidence import Confidence, confidence
+from .dynamic import DynamicResult, davar, kdtvar
 from .errors import (
     DynavarError,
     InternalError,
@@ -27,6 +28,9 @@ __all__ = [
     "ohdev",
     "totdev",
     "StaticResult",
+    "davar",
+    "kdtvar",
+    "DynamicResult",
     "confidence",
     "Confidence",
     "DynavarError",

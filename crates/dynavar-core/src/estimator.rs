@@ -152,7 +152,7 @@ impl<'a> Prepared<'a> {
         Points { hi: &self.series.hi, lo: &self.series.lo }
     }
 
-    fn prefix_points(&self) -> Points<'_> {
+    pub fn prefix_points(&self) -> Points<'_> {
         let (h, l) = self.prefix.as_ref().expect("prefix sums prepared for the modified variance");
         Points { hi: h, lo: l }
     }

@@ -236,8 +236,8 @@ pub fn hadamard_range(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, span:
     })
 }
 
-/// A point of the total variance's extended series (ALGORITHMS.md section 2), 0-based:
-/// `x*_{-j} = 2 x_0 - x_j`, `x*_{N-1+j} = 2 x_{N-1} - x_{N-1-j}`, as a list of
+/// A point of the total variance's extended series (ALGORITHMS.md section 2), 0-based in a record
+/// of `n` points: `x*_{-j} = 2 x_0 - x_j`, `x*_{n-1+j} = 2 x_{n-1} - x_{n-1-j}`, as a list of
 /// `(coefficient, original point)`.
 #[inline]
 fn ext_point(p: isize, n: usize) -> [(f64, usize); 2] {
@@ -251,11 +251,10 @@ fn ext_point(p: isize, n: usize) -> [(f64, usize); 2] {
     }
 }
 
-/// One total-variance term `x*_{i-m} - 2 x*_i + x*_{i+m}` centred on point `i` (0-based,
-/// `1 <= i <= N-2`), evaluated exactly in double-double, or `None` when it touches a missing
-/// sample.
-pub fn total_term(x: Points<'_>, gaps: &Gaps, i: usize, m: usize) -> Option<f64> {
-    let n = x.len();
+/// One total-variance term `x*_{i-m} - 2 x*_i + x*_{i+m}` centred on point `i` (`1 <= i <= n-2`)
+/// of the record made of the `n` points starting at `off` (the reflection is about that record's
+/// own ends), evaluated exactly, or `None` when it touches a missing sample.
+pub fn total_term(x: Points<'_>, gaps: &Gaps, off: usize, n: usize, i: usize, m: usize) -> Option<f64> {
     let i = i as isize;
     let m_ = m as isize;
     let parts = [(1.0, ext_point(i - m_, n)), (-2.0, ext_point(i, n)), (1.0, ext_point(i + m_, n))];
@@ -264,7 +263,7 @@ pub fn total_term(x: Points<'_>, gaps: &Gaps, i: usize, m: usize) -> Option<f64>
     for (_, pp) in &parts {
         for &(c, p) in pp {
             if c != 0.0 {
-                pts[k] = p;
+                pts[k] = p + off;
                 k += 1;
             }
         }
@@ -279,26 +278,25 @@ pub fn total_term(x: Points<'_>, gaps: &Gaps, i: usize, m: usize) -> Option<f64>
         for &(c, p) in pp {
             let coef = w * c;
             if coef != 0.0 {
-                h += coef * x.hi[p];
-                l += coef * x.lo[p];
+                h += coef * x.hi[p + off];
+                l += coef * x.lo[p + off];
             }
         }
     }
     Some(h + l)
 }
 
-/// Sum of the squared reflected total-variance terms, i.e. those with `i - m < 0` or
-/// `i + m > N - 1`, over `i` in `1..=N-2`. Together with [`allan_sum`] at stride 1 (the terms
-/// that stay inside the record) this is the whole total-variance numerator.
-pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
-    let n = x.len();
+/// Sum of the squared reflected total-variance terms of the record of `n` points from `off`,
+/// i.e. those with `i - m < 0` or `i + m > n - 1`, over `i` in `1..=n-2`. Together with the
+/// Allan terms that stay inside the record this is the whole total-variance numerator.
+pub fn total_reflected(x: Points<'_>, gaps: &Gaps, off: usize, n: usize, m: usize) -> SumN {
     if n < 3 {
         return SumN::default();
     }
     let mut s = Dd::ZERO;
     let mut cnt = 0;
     let mut add = |i: usize| {
-        if let Some(t) = total_term(x, gaps, i, m) {
+        if let Some(t) = total_term(x, gaps, off, n, i, m) {
             s.add(t * t);
             cnt += 1;
         }
@@ -317,6 +315,11 @@ pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
         }
     }
     SumN { sum: s.value(), n: cnt }
+}
+
+/// [`total_reflected`] over a whole record.
+pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
+    total_reflected(x, gaps, 0, x.len(), m)
 }
 
 #[cfg(test)]

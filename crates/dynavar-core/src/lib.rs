@@ -9,10 +9,13 @@
 //! kernels of [`kernels`] do all the work.
 
 pub mod dd;
+pub mod dynamic;
 pub mod error;
 pub mod estimator;
 pub mod kernels;
+pub mod moments;
 pub mod noise_id;
+pub mod schedule;
 pub mod series;
 pub mod taus;
 mod testutil;

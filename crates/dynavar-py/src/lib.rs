@@ -5,7 +5,10 @@
 //! the core is caught at the boundary and raised as `dynavar.InternalError`, never unwinding
 //! into the interpreter.
 
+use dynavar_core::dynamic::{evaluate as dyn_evaluate, evaluate_direct, DynamicOutput};
 use dynavar_core::noise_id::identify;
+use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed, kurtosis_input, Adaptive, Schedule, Window};
+use std::sync::Mutex;
 use dynavar_core::{CoreError, DataType, Estimator, Prepared, Series, TauSpec};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::create_exception;
@@ -126,6 +129,160 @@ fn noise_id<'py>(
     Ok((alpha.into_pyarray(py), est.into_pyarray(py), method))
 }
 
+type I64Array<'py> = Bound<'py, PyArray1<i64>>;
+
+fn schedule_out<'py>(py: Python<'py>, s: Schedule) -> (I64Array<'py>, I64Array<'py>, F64Array<'py>) {
+    let start: Vec<i64> = s.windows.iter().map(|w| w.start as i64).collect();
+    let len: Vec<i64> = s.windows.iter().map(|w| w.len as i64).collect();
+    (start.into_pyarray(py), len.into_pyarray(py), s.kurtosis.into_pyarray(py))
+}
+
+/// schedule_fixed(data, data_type, window, hop) -> (start, length, kurtosis)
+#[pyfunction]
+fn schedule_fixed<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray1<'py, f64>,
+    data_type: &str,
+    window: usize,
+    hop: usize,
+) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
+    let x = data.as_slice()?;
+    let s = run(py, || {
+        let dt = DataType::parse(data_type)?;
+        let (r, lag) = kurtosis_input(x, dt);
+        fixed(&r, lag, window, hop)
+    })?;
+    Ok(schedule_out(py, s))
+}
+
+/// schedule_adaptive(data, data_type, min_window, max_window, window_step, threshold,
+/// initial_window, hop) -> (start, length, kurtosis)
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn schedule_adaptive<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray1<'py, f64>,
+    data_type: &str,
+    min_window: usize,
+    max_window: usize,
+    window_step: f64,
+    threshold: f64,
+    initial_window: usize,
+    hop: usize,
+) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
+    let x = data.as_slice()?;
+    let s = run(py, || {
+        let dt = DataType::parse(data_type)?;
+        let (r, lag) = kurtosis_input(x, dt);
+        let p = Adaptive { min_window, max_window, window_step, threshold, initial_window, hop };
+        adaptive(&r, lag, &p)
+    })?;
+    Ok(schedule_out(py, s))
+}
+
+/// auto_threshold(data, data_type, max_window, span=None) -> float
+#[pyfunction]
+#[pyo3(signature = (data, data_type, max_window, span=None))]
+fn auto_threshold(py: Python<'_>, data: PyReadonlyArray1<'_, f64>, data_type: &str, max_window: usize, span: Option<(usize, usize)>) -> PyResult<f64> {
+    let x = data.as_slice()?;
+    run(py, || {
+        let dt = DataType::parse(data_type)?;
+        let (r, _) = kurtosis_input(x, dt);
+        core_auto_threshold(&r, max_window, span)
+    })
+}
+
+/// tau_factors(n_points, rate, estimator, max_m, taus_kind=None, taus_seconds=None) -> m
+#[pyfunction]
+#[pyo3(signature = (rate, max_m, taus_kind=None, taus_seconds=None))]
+fn tau_factors<'py>(py: Python<'py>, rate: f64, max_m: usize, taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> PyResult<Bound<'py, PyArray1<u64>>> {
+    let ms = run(py, || {
+        let tau0 = dynavar_core::series::check_rate(rate)?;
+        Ok(tau_spec(taus_kind, taus_seconds)?.factors(tau0, max_m))
+    })?;
+    Ok(ms.into_iter().map(|m| m as u64).collect::<Vec<_>>().into_pyarray(py))
+}
+
+/// max_m(estimator, n_points) -> int
+#[pyfunction]
+fn max_m(py: Python<'_>, estimator: &str, n_points: usize) -> PyResult<usize> {
+    run(py, || Ok(Estimator::parse(estimator)?.max_m(n_points)))
+}
+
+fn windows_of(start: &[i64], length: &[i64]) -> Result<Vec<Window>, CoreError> {
+    if start.len() != length.len() {
+        return Err(CoreError::InvalidArgument { name: "length", value: length.len().to_string(), reason: format!("must have as many entries as start ({})", start.len()) });
+    }
+    start
+        .iter()
+        .zip(length)
+        .map(|(&s, &l)| {
+            if s < 0 || l <= 0 {
+                Err(CoreError::InvalidArgument { name: "window", value: format!("({s}, {l})"), reason: "start must be >= 0 and length > 0".into() })
+            } else {
+                Ok(Window { start: s as usize, len: l as usize })
+            }
+        })
+        .collect()
+}
+
+fn surface<'py>(py: Python<'py>, out: DynamicOutput) -> (F64Array<'py>, F64Array<'py>, U64Array<'py>) {
+    (out.taus.into_pyarray(py), out.devs.into_pyarray(py), out.ns.into_pyarray(py))
+}
+
+/// dynamic_eval(data, rate, data_type, estimator, start, length, ms, progress=None, direct=False)
+/// -> (taus, devs (E*T, row-major), ns)
+#[pyfunction]
+#[pyo3(signature = (data, rate, data_type, estimator, start, length, ms, progress=None, direct=false))]
+#[allow(clippy::too_many_arguments)]
+fn dynamic_eval<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray1<'py, f64>,
+    rate: f64,
+    data_type: &str,
+    estimator: &str,
+    start: PyReadonlyArray1<'py, i64>,
+    length: PyReadonlyArray1<'py, i64>,
+    ms: Vec<usize>,
+    progress: Option<Py<PyAny>>,
+    direct: bool,
+) -> PyResult<(F64Array<'py>, F64Array<'py>, U64Array<'py>)> {
+    let x = data.as_slice()?;
+    let (st, ln) = (start.as_slice()?, length.as_slice()?);
+    let raised: Mutex<Option<PyErr>> = Mutex::new(None);
+    let result = run(py, || {
+        let dt = DataType::parse(data_type)?;
+        let est = Estimator::parse(estimator)?;
+        let windows = windows_of(st, ln)?;
+        if direct {
+            return evaluate_direct(x, rate, dt, est, &ms, &windows);
+        }
+        let series = Series::new(x, rate, dt)?;
+        // called from this thread between taus: report progress and notice Ctrl-C
+        let tick = |done: usize, total: usize| -> bool {
+            Python::attach(|py| {
+                let r = match &progress {
+                    Some(cb) => cb.call1(py, (done, total)).map(|_| ()),
+                    None => Ok(()),
+                }
+                .and_then(|_| py.check_signals());
+                match r {
+                    Ok(()) => true,
+                    Err(e) => {
+                        *raised.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                        false
+                    }
+                }
+            })
+        };
+        dyn_evaluate(&series, est, &ms, &windows, &tick)
+    });
+    if let Some(e) = raised.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    Ok(surface(py, result?))
+}
+
 /// Raises inside the panic guard; exists so the tests can show a core panic becomes
 /// `InternalError` instead of aborting the interpreter.
 #[pyfunction]
@@ -139,6 +296,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(static_dev, m)?)?;
     m.add_function(wrap_pyfunction!(noise_id, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
+    m.add_function(wrap_pyfunction!(schedule_fixed, m)?)?;
+    m.add_function(wrap_pyfunction!(schedule_adaptive, m)?)?;
+    m.add_function(wrap_pyfunction!(auto_threshold, m)?)?;
+    m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
+    m.add_function(wrap_pyfunction!(max_m, m)?)?;
+    m.add_function(wrap_pyfunction!(dynamic_eval, m)?)?;
     m.add("DynavarError", py.get_type::<DynavarError>())?;
     m.add("InvalidArgumentError", py.get_type::<InvalidArgumentError>())?;
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;

@@ -1,0 +1,325 @@
+"""Dynamic estimators: DAVAR, DTVAR and the kurtosis-adaptive K-DTVAR.
+
+A dynamic estimator slides a window along the record and evaluates a static estimator on each
+window's samples alone. :func:`davar` uses a fixed window (Galleani and Tavella 2009);
+:func:`kdtvar` lets the window length follow the kurtosis of the data inside it and, by
+default, evaluates the total variance in each window (Wang, Zhu and Li 2016). The sliding-sum
+engine in the core makes an epoch cost O(1) per tau (O(length) for TOTVAR), whatever the window.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+from ._input import as_data, as_data_type, as_rate, as_taus
+from .errors import InvalidArgumentError
+from .static import ESTIMATORS
+
+
+def _count(name: str, value, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        if isinstance(value, (float, np.floating)) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise InvalidArgumentError(f"{name}={value!r} must be a whole number of samples")
+    if value < minimum:
+        raise InvalidArgumentError(f"{name}={value} must be >= {minimum}")
+    return int(value)
+
+
+def _estimator(name) -> str:
+    if name not in ESTIMATORS:
+        raise InvalidArgumentError(f"estimator={name!r} is not one of {', '.join(map(repr, ESTIMATORS))}")
+    return name
+
+
+@dataclass(repr=False)
+class DynamicResult:
+    """A dynamic deviation surface over epochs and averaging times.
+
+    Attributes
+    ----------
+    epochs : ndarray, shape (E,)
+        Centre time of each window in seconds, ``(start + length/2) / rate``.
+    start : ndarray of int64, shape (E,)
+        Index of each window's first sample in the data.
+    length : ndarray of int64, shape (E,)
+        Window length in samples.
+    taus : ndarray, shape (T,)
+        Averaging times in seconds (one grid for all epochs).
+    devs : ndarray, shape (E, T)
+        Deviation of each window at each tau; NaN where the window is too short for that tau.
+    ns : ndarray of int64, shape (E, T)
+        Terms behind each value (0 where NaN).
+    kurtosis : ndarray, shape (E,)
+        ``m4/m2^2`` of each window's rate samples.
+    m : ndarray of int64, shape (T,)
+        Averaging factors (``taus = m / rate``).
+    estimator : str
+        The static estimator evaluated in each window.
+    rate : float
+        Sampling rate in Hz.
+    data_type : str
+        ``"freq"`` (rate) or ``"phase"`` (angle).
+    params : dict
+        The schedule's parameters as used (method, windows, hop, threshold, window_step).
+    """
+
+    epochs: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
+    taus: np.ndarray
+    devs: np.ndarray
+    ns: np.ndarray
+    kurtosis: np.ndarray
+    m: np.ndarray
+    estimator: str
+    rate: float
+    data_type: str
+    params: dict = field(default_factory=dict)
+    bias_corrected: bool = False
+    _data: np.ndarray | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return (
+            f"DynamicResult({self.params.get('method', '?')}/{self.estimator}: {len(self.epochs)} epochs x "
+            f"{len(self.taus)} taus, windows {self.length.min() if len(self.length) else 0}.."
+            f"{self.length.max() if len(self.length) else 0} samples)"
+        )
+
+    def window(self, e: int) -> np.ndarray:
+        """The samples of epoch `e` (a view into the analysed data)."""
+        return self._data[self.start[e] : self.start[e] + self.length[e]]
+
+    def to_frame(self):
+        """Long-format :class:`pandas.DataFrame` with columns epoch, tau, dev, n (pandas needed)."""
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover - optional dependency
+            raise ImportError("to_frame() needs pandas: pip install pandas") from None
+        E, T = self.devs.shape
+        return pd.DataFrame(
+            {
+                "epoch": np.repeat(self.epochs, T),
+                "tau": np.tile(self.taus, E),
+                "dev": self.devs.ravel(),
+                "n": self.ns.ravel(),
+            }
+        )
+
+    def to_xarray(self):
+        """:class:`xarray.Dataset` with dims ``epoch``, ``tau`` (xarray needed)."""
+        try:
+            import xarray as xr
+        except ImportError:  # pragma: no cover - optional dependency
+            raise ImportError("to_xarray() needs xarray: pip install xarray") from None
+        return xr.Dataset(
+            {
+                "dev": (("epoch", "tau"), self.devs, {"long_name": f"{self.estimator} deviation", "units": "rate unit"}),
+                "n": (("epoch", "tau"), self.ns, {"long_name": "terms"}),
+                "kurtosis": ("epoch", self.kurtosis, {"long_name": "window kurtosis m4/m2^2"}),
+                "start": ("epoch", self.start, {"units": "samples"}),
+                "length": ("epoch", self.length, {"units": "samples"}),
+            },
+            coords={
+                "epoch": ("epoch", self.epochs, {"units": "s", "long_name": "window centre time"}),
+                "tau": ("tau", self.taus, {"units": "s", "long_name": "averaging time"}),
+            },
+            attrs={"estimator": self.estimator, "rate_hz": self.rate, "data_type": self.data_type, **{k: str(v) for k, v in self.params.items()}},
+        )
+
+
+def _taus(taus, rate: float, estimator: str, max_window: int, data_type: str) -> tuple:
+    points = max_window + 1 if data_type == "freq" else max_window
+    limit = int(_core.max_m(estimator, points))
+    if taus is None:
+        limit = min(limit, max(1, max_window // 4))
+        kind, seconds = "octave", None
+    else:
+        kind, seconds = as_taus(taus)
+    ms = _core.tau_factors(rate, limit, kind, seconds)
+    if len(ms) == 0:
+        raise InvalidArgumentError(f"taus={taus!r} leaves no averaging time a window of {max_window} samples can hold")
+    return [int(m) for m in ms]
+
+
+def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params, progress, bias_correction=False):
+    ms = _taus(taus, rate, estimator, max_window, dt)
+    if progress is not None and not callable(progress):
+        raise InvalidArgumentError(f"progress={progress!r} must be a callable progress(done, total) or None")
+    t, devs, ns = _core.dynamic_eval(arr, rate, dt, estimator, start, length, ms, progress)
+    E = len(start)
+    devs = devs.reshape(E, len(ms))
+    ns = ns.astype(np.int64).reshape(E, len(ms))
+    res = DynamicResult(
+        epochs=(start + length / 2.0) / rate,
+        start=start,
+        length=length,
+        taus=t,
+        devs=devs,
+        ns=ns,
+        kurtosis=kurt,
+        m=np.asarray(ms, dtype=np.int64),
+        estimator=estimator,
+        rate=rate,
+        data_type=dt,
+        params=params,
+        _data=arr,
+    )
+    if bias_correction:
+        if estimator != "totdev":
+            raise InvalidArgumentError(f"bias_correction=True applies to estimator='totdev', not {estimator!r}")
+        from .confidence import identify_noise, totvar_bias
+        from .static import totdev
+
+        whole = totdev(arr, rate=rate, data_type=dt, taus=t)
+        alpha = np.zeros(len(ms), dtype=np.int64)
+        alpha[np.isin(ms, whole.m)] = identify_noise(whole)[np.isin(whole.m, ms)]
+        T = length / rate
+        bias = np.array([totvar_bias(alpha, t, Te) for Te in T])
+        res.devs = res.devs / np.sqrt(bias)
+        res.bias_corrected = True
+        res.params["bias_alpha"] = alpha.tolist()
+    return res
+
+
+def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oadev", taus=None, progress=None) -> DynamicResult:
+    """Dynamic Allan variance: a static estimator on fixed windows.
+
+    Parameters
+    ----------
+    data : array_like, shape (M,)
+        Rate (or angle) samples; NaN marks a missing sample.
+    rate : float, default 1.0
+        Sampling rate in Hz.
+    data_type : {"freq", "rate", "phase", "angle"}, default "freq"
+    window : int
+        Window length in samples.
+    hop : int, optional
+        Samples between consecutive windows; default ``max(1, window // 20)``.
+    estimator : str, default "oadev"
+        Any static estimator name ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev");
+        "totdev" gives DTVAR.
+    taus : {"octave", "decade", "all"} or array_like of float, optional
+        Averaging times; default octave up to ``window/4`` samples (Stable32's rule for the
+        dynamic plot).
+    progress : callable, optional
+        ``progress(done, total)`` called after each tau; Ctrl-C stops the run.
+
+    Returns
+    -------
+    DynamicResult
+        ``devs[e]`` equals ``estimator(data[start[e]:start[e]+length[e]])`` at the same taus.
+    """
+    arr, dt, r = as_data(data), as_data_type(data_type), as_rate(rate)
+    window = _count("window", window, 4)
+    hop = max(1, window // 20) if hop is None else _count("hop", hop)
+    est = _estimator(estimator)
+    start, length, kurt = _core.schedule_fixed(arr, dt, window, hop)
+    params = {"method": "davar", "window": window, "hop": hop}
+    return _run(arr, r, dt, est, start, length, kurt, taus, window, params, progress)
+
+
+def kdtvar(
+    data,
+    rate=1.0,
+    data_type="freq",
+    *,
+    min_window,
+    max_window,
+    window_step=None,
+    threshold="auto",
+    initial_window=None,
+    hop=None,
+    estimator="totdev",
+    taus=None,
+    bias_correction=False,
+    reference_span=None,
+    progress=None,
+) -> DynamicResult:
+    """K-DTVAR: the kurtosis-adaptive dynamic total variance (Wang, Zhu and Li 2016).
+
+    The window length follows eq. (3) of the paper,
+    ``L[e+1] = clip(round(L[e] - window_step * (K[e] - threshold)), min_window, max_window)``,
+    where ``K[e]`` is the kurtosis of window e: it shrinks where the signal changes (K above the
+    threshold) and grows back where it is calm. Each window's data are mirror-extended (TOTVAR).
+
+    Parameters
+    ----------
+    data, rate, data_type
+        As for :func:`davar`.
+    min_window, max_window : int
+        Bounds lambda1 and lambda2 of the window length, in samples.
+    window_step : float, optional
+        Samples of length change per unit of kurtosis excess; default
+        ``2 hop (max_window - min_window) / min_window`` (moves across the range within
+        ``min_window/2`` samples when ``K - k = 1``).
+    threshold : float or "auto", default "auto"
+        k. ``"auto"``: mean + 2 sd of the kurtosis of non-overlapping ``max_window`` windows in
+        `reference_span` (Gaussian theory when it holds fewer than 4); 3.0 is the paper's value.
+    initial_window : int, optional
+        L0, default `max_window`.
+    hop : int, optional
+        Samples between window centres, default ``max(1, min_window // 20)``.
+    estimator : str, default "totdev"
+        Static estimator per window; ``min_window == max_window`` with "oadev" is DAVAR.
+    taus : optional
+        As for :func:`davar` (default octave up to ``max_window/4``).
+    bias_correction : bool, default False
+        Divide each window's TOTVAR by ``1 - a tau/T_window`` for the noise classes identified
+        on the whole record.
+    reference_span : (int, int), optional
+        Sample range (start, stop) of the calm reference for ``threshold="auto"``; default the
+        last third of the record.
+    progress : callable, optional
+        ``progress(done, total)``; Ctrl-C stops the run.
+
+    Returns
+    -------
+    DynamicResult
+    """
+    arr, dt, r = as_data(data), as_data_type(data_type), as_rate(rate)
+    lo = _count("min_window", min_window, 4)
+    hi = _count("max_window", max_window, 4)
+    if lo > hi:
+        raise InvalidArgumentError(f"min_window={lo} must be <= max_window={hi}")
+    hop = max(1, lo // 20) if hop is None else _count("hop", hop)
+    init = hi if initial_window is None else _count("initial_window", initial_window, 4)
+    if window_step is None:
+        step = 2.0 * hop * (hi - lo) / lo
+    else:
+        if isinstance(window_step, bool) or not isinstance(window_step, (numbers.Real, np.floating, np.integer)):
+            raise InvalidArgumentError(f"window_step={window_step!r} must be a number of samples")
+        step = float(window_step)
+    est = _estimator(estimator)
+    if isinstance(threshold, str):
+        if threshold != "auto":
+            raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
+        span = None
+        if reference_span is not None:
+            try:
+                a, b = (int(v) for v in reference_span)
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(f"reference_span={reference_span!r} must be (start, stop) sample indices") from None
+            span = (a, b)
+        k = float(_core.auto_threshold(arr, dt, hi, span))
+    elif isinstance(threshold, bool) or not isinstance(threshold, (numbers.Real, np.floating, np.integer)):
+        raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
+    else:
+        k = float(threshold)
+    start, length, kurt = _core.schedule_adaptive(arr, dt, lo, hi, step, k, init, hop)
+    params = {
+        "method": "kdtvar",
+        "min_window": lo,
+        "max_window": hi,
+        "window_step": step,
+        "threshold": k,
+        "threshold_arg": threshold,
+        "initial_window": init,
+        "hop": hop,
+    }
+    return _run(arr, r, dt, est, start, length, kurt, taus, hi, params, progress, bias_correction)

@@ -1,0 +1,198 @@
+"""DAVAR, DTVAR and K-DTVAR: the window invariant, the window rule, numerics and the API."""
+
+import math
+
+import allantools
+import numpy as np
+import pytest
+
+import dynavar
+from dynavar._core import dynamic_eval
+
+NAMES = ["adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev"]
+
+
+def direct_kurtosis(y):
+    y = y[~np.isnan(y)]
+    d = y - y.mean()
+    return np.mean(d**4) / np.mean(d**2) ** 2
+
+
+def assert_invariant(r, data, tol=1e-12):
+    """Each epoch equals the static estimator on its slice at the same taus."""
+    fn = getattr(dynavar, r.estimator)
+    for e in range(len(r.epochs)):
+        sl = data[r.start[e] : r.start[e] + r.length[e]]
+        ok = r.ns[e] > 0
+        if ok.any():
+            s = fn(sl, rate=r.rate, data_type=r.data_type, taus=r.taus[ok])
+            np.testing.assert_array_equal(s.m, r.m[ok])
+            np.testing.assert_array_equal(s.ns, r.ns[e][ok])
+            np.testing.assert_allclose(r.devs[e][ok], s.devs, rtol=tol, atol=0)
+        # every tau the static estimator would not report is NaN here
+        assert np.all(np.isnan(r.devs[e][~ok]))
+        if r.data_type == "freq":
+            k = direct_kurtosis(sl)
+        else:
+            k = direct_kurtosis(np.diff(sl))
+        assert r.kurtosis[e] == pytest.approx(k, rel=1e-10)
+        assert r.epochs[e] == pytest.approx((r.start[e] + r.length[e] / 2) / r.rate)
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("data_type", ["freq", "phase"])
+def test_davar_invariant(name, data_type):
+    rng = np.random.default_rng(3)
+    y = rng.standard_normal(3000)
+    if data_type == "phase":
+        y = np.cumsum(y)
+    y[777] = np.nan
+    r = dynavar.davar(y, rate=5.0, data_type=data_type, window=500, hop=97, estimator=name, taus="all")
+    assert r.devs.shape == (len(r.epochs), len(r.taus))
+    assert np.all(r.length == 500)
+    np.testing.assert_array_equal(r.start, np.arange(len(r.epochs)) * 97)
+    assert_invariant(r, y)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_kdtvar_invariant(name):
+    rng = np.random.default_rng(4)
+    y = rng.standard_normal(6000)
+    y[1000:3000] *= 2
+    r = dynavar.kdtvar(y, rate=1.0, min_window=401, max_window=801, estimator=name)
+    assert r.length.min() < 801 and r.length.max() == 801
+    assert_invariant(r, y)
+
+
+def test_windows_agree_with_allantools():
+    y = np.random.default_rng(5).standard_normal(4000)
+    r = dynavar.kdtvar(y, rate=2.0, min_window=300, max_window=900, estimator="totdev", taus=[0.5, 1, 2, 8, 32])
+    for e in range(0, len(r.epochs), 25):
+        sl = y[r.start[e] : r.start[e] + r.length[e]]
+        ok = r.ns[e] > 0
+        t, d, _, n = allantools.totdev(sl, rate=2.0, data_type="freq", taus=r.taus[ok])
+        np.testing.assert_allclose(r.devs[e][ok], d, rtol=1e-10)
+
+
+def test_window_rule_equation_3():
+    y = np.random.default_rng(6).standard_normal(6000)
+    y[1000:3000] *= 2
+    r = dynavar.kdtvar(y, min_window=401, max_window=801, threshold=3.1, window_step=30.0, hop=20)
+    p = r.params
+    for e in range(1, len(r.length)):
+        want = round(r.length[e - 1] - 30.0 * (r.kurtosis[e - 1] - 3.1))
+        want = min(max(want, 401), 801)
+        assert r.length[e] == want
+        c = 801 // 2 + e * 20
+        assert r.start[e] == max(0, c - r.length[e] // 2)
+    assert p["threshold"] == 3.1 and p["window_step"] == 30.0
+
+
+def test_paper_step_window_shrinks_at_changes_and_recovers():
+    rng = np.random.default_rng(7)
+    y = rng.standard_normal(6000)
+    y[1000:3000] *= 2
+    r = dynavar.kdtvar(y, min_window=401, max_window=801)
+    centre = r.start + r.length / 2
+    for change in (1000, 3000):
+        near = np.abs(centre - change) < 400
+        assert r.length[near].min() < 700, change
+    calm = (centre > 4000)
+    assert np.mean(r.length[calm] == 801) > 0.9
+
+
+def test_auto_threshold_and_defaults():
+    y = np.random.default_rng(8).standard_normal(30000)
+    r = dynavar.kdtvar(y, min_window=401, max_window=801)
+    n = 801
+    # with enough reference windows, the auto threshold is near the Gaussian theory value
+    theory = 3 * (n - 1) / (n + 1) + 2 * math.sqrt(24 * n * (n - 2) * (n - 3) / ((n + 1) ** 2 * (n + 3) * (n + 5)))
+    assert abs(r.params["threshold"] - theory) < 0.2
+    assert r.params["hop"] == 20
+    assert r.params["window_step"] == pytest.approx(2 * 20 * 400 / 401)
+    np.testing.assert_array_equal(r.m, [1, 2, 4, 8, 16, 32, 64, 128])  # octave up to 801/4
+
+
+def test_kdtvar_with_equal_windows_is_davar():
+    y = np.random.default_rng(9).standard_normal(5000)
+    a = dynavar.kdtvar(y, min_window=600, max_window=600, estimator="oadev", hop=30)
+    b = dynavar.davar(y, window=600, hop=30)
+    np.testing.assert_array_equal(a.start, b.start)
+    np.testing.assert_array_equal(a.devs, b.devs)
+
+
+def test_stress_outlier_bias_drift():
+    """2e6 samples, bias 1e4 x noise, a drift, one outlier 1e8 x noise: every window after the
+    outlier has left equals a fresh computation on its slice."""
+    n = 2_000_000
+    rng = np.random.default_rng(10)
+    y = 1e4 + 1e-4 * np.arange(n) + rng.standard_normal(n)
+    y[300_000] = 1e8
+    r = dynavar.davar(y, rate=100.0, window=20_000, hop=5_000, estimator="totdev")
+    after = np.nonzero(r.start > 300_000)[0]
+    assert len(after) > 300
+    for e in after[::17]:
+        sl = y[r.start[e] : r.start[e] + r.length[e]]
+        s = dynavar.totdev(sl, rate=100.0, taus=r.taus)
+        np.testing.assert_allclose(r.devs[e], s.devs, rtol=1e-10)
+    o = dynavar.davar(y, rate=100.0, window=20_000, hop=5_000, estimator="oadev")
+    for e in after[::17]:
+        sl = y[o.start[e] : o.start[e] + o.length[e]]
+        s = dynavar.oadev(sl, rate=100.0, taus=o.taus)
+        np.testing.assert_allclose(o.devs[e], s.devs, rtol=1e-10)
+
+
+def test_fast_equals_direct_hops():
+    y = np.random.default_rng(11).standard_normal(3000)
+    for hop in (1, 7, 250):
+        r = dynavar.davar(y, window=400, hop=hop, estimator="mdev")
+        _, d, n = dynamic_eval(y, 1.0, "freq", "mdev", r.start, r.length, [int(m) for m in r.m], None, True)
+        np.testing.assert_allclose(r.devs.ravel(), d, rtol=1e-12)
+        np.testing.assert_array_equal(r.ns.ravel(), n)
+
+
+def test_progress_and_interrupt():
+    y = np.random.default_rng(12).standard_normal(5000)
+    calls = []
+    dynavar.davar(y, window=1000, progress=lambda d, t: calls.append((d, t)))
+    assert calls[-1][0] == calls[-1][1] == len(calls)
+
+    def stop(d, t):
+        if d == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        dynavar.davar(y, window=1000, progress=stop)
+
+
+@pytest.mark.parametrize(
+    "kwargs, pattern",
+    [
+        ({"min_window": 900, "max_window": 400}, r"min_window=900 must be <= max_window=400"),
+        ({"min_window": 2, "max_window": 400}, r"min_window=2 must be >= 4"),
+        ({"min_window": 100, "max_window": 10**6}, r"max_window=1000000 must not exceed the record"),
+        ({"min_window": 100, "max_window": 400, "hop": 0}, r"hop=0 must be >= 1"),
+        ({"min_window": 100, "max_window": 400, "threshold": "high"}, r"threshold='high'"),
+        ({"min_window": 100, "max_window": 400, "estimator": "xdev"}, r"estimator='xdev'"),
+        ({"min_window": 100, "max_window": 400, "initial_window": 50}, r"initial_window=50 must lie in"),
+        ({"min_window": 100.5, "max_window": 400}, r"min_window=100.5 must be a whole number"),
+    ],
+)
+def test_bad_arguments(kwargs, pattern):
+    y = np.random.default_rng(0).standard_normal(2000)
+    with pytest.raises(ValueError, match=pattern):
+        dynavar.kdtvar(y, **kwargs)
+
+
+def test_to_frame_and_xarray():
+    pd = pytest.importorskip("pandas")
+    y = np.random.default_rng(1).standard_normal(2000)
+    r = dynavar.davar(y, window=500, hop=100)
+    f = r.to_frame()
+    assert list(f.columns) == ["epoch", "tau", "dev", "n"]
+    assert len(f) == r.devs.size
+    np.testing.assert_array_equal(f["dev"].to_numpy().reshape(r.devs.shape), r.devs)
+    xr = pytest.importorskip("xarray")
+    ds = r.to_xarray()
+    assert ds["dev"].dims == ("epoch", "tau") and ds["tau"].attrs["units"] == "s"
+    assert isinstance(pd.DataFrame, type) and xr is not None
