@@ -18,7 +18,7 @@
 use crate::dd::{two_sum, Dd};
 use crate::error::{CoreError, Result};
 use crate::estimator::{evaluate as evaluate_static, variance_from, Estimator, Prepared};
-use crate::kernels::{total_reflected, Points, SumN, CHUNK};
+use crate::kernels::{d2_squares, d3_squares, total_reflected_fast, Points, SumN, CHUNK};
 use crate::schedule::Window;
 use crate::series::{DataType, Gaps, Series};
 use rayon::prelude::*;
@@ -93,29 +93,43 @@ fn build_prefix(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, third: bool
     };
     let len = n_terms + stride;
     let (mut hi, mut lo) = buf;
-    hi.clear();
-    lo.clear();
+    // reuse the previous tau's buffers without clearing: every entry is written below
     hi.resize(len, 0.0);
     lo.resize(len, 0.0);
+    hi.truncate(len);
+    lo.truncate(len);
+    hi[n_terms..].fill(0.0);
     let mut off = vec![Dd::ZERO];
     if stride == 1 {
+        // pass 1 (vectorised where gap-free): hi[i] = t_i
+        hi[..n_terms].par_chunks_mut(CHUNK).enumerate().for_each(|(c, h)| {
+            let a = c * CHUNK;
+            if gaps.is_none() {
+                if third {
+                    d3_squares(x.hi, x.lo, a, m, h);
+                } else {
+                    d2_squares(x.hi, x.lo, a, m, h);
+                }
+            } else {
+                for (k, hv) in h.iter_mut().enumerate() {
+                    *hv = term(a + k).unwrap_or(0.0);
+                }
+            }
+        });
+        // pass 2: in-place exclusive prefix per chunk, double-double (hi the rounded running sum,
+        // lo its exact rounding errors)
         let totals: Vec<Dd> = hi
             .par_chunks_mut(CHUNK)
             .zip(lo.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, (h, l))| {
+            .map(|(h, l)| {
                 let (mut ah, mut al) = (0.0f64, 0.0f64);
-                for (k, (hv, lv)) in h.iter_mut().zip(l.iter_mut()).enumerate() {
+                for (hv, lv) in h.iter_mut().zip(l.iter_mut()) {
+                    let t = *hv;
                     *hv = ah;
                     *lv = al;
-                    let j = c * CHUNK + k;
-                    if j < n_terms {
-                        if let Some(t) = term(j) {
-                            let (s, e) = two_sum(ah, t);
-                            ah = s;
-                            al += e;
-                        }
-                    }
+                    let (s, e) = two_sum(ah, t);
+                    ah = s;
+                    al += e;
                 }
                 Dd { hi: ah, lo: al }
             })
@@ -126,6 +140,8 @@ fn build_prefix(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, third: bool
             off.push(next);
         }
     } else {
+        hi[..stride].fill(0.0);
+        lo[..stride].fill(0.0);
         for j in stride..len {
             let i = j - stride;
             let (mut h, mut l) = (hi[i], lo[i]);
@@ -206,7 +222,7 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
                         pre.range(p0, k)
                     };
                     if matches!(est, Estimator::Totdev) {
-                        let r = total_reflected(prep.points(), gaps, p0, nw, m);
+                        let r = total_reflected_fast(prep.points(), gaps, p0, nw, m);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };
                     }
                     if s.n < 2 {

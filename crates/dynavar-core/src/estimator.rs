@@ -106,26 +106,20 @@ impl Estimator {
     /// The largest m reported by default on N points: the last m with at least 2 terms
     /// (TOTVAR: `m <= N/2`, where its bias is known).
     pub fn max_m(self, n: usize) -> usize {
+        if n < 3 {
+            return 0;
+        }
         match self {
+            Estimator::Oadev => (n - 2) / 2,
+            Estimator::Adev | Estimator::Mdev | Estimator::Tdev => (n - 1) / 3,
+            Estimator::Ohdev => (n - 2) / 3,
+            Estimator::Hdev => (n - 1) / 4,
             Estimator::Totdev => {
                 if n >= 4 {
                     n / 2
                 } else {
                     0
                 }
-            }
-            _ => {
-                // terms are non-increasing in m: binary search the last m with >= 2 terms
-                let (mut lo, mut hi) = (0usize, n);
-                while lo < hi {
-                    let mid = (lo + hi).div_ceil(2);
-                    if self.terms(n, mid) >= 2 {
-                        lo = mid;
-                    } else {
-                        hi = mid - 1;
-                    }
-                }
-                lo
             }
         }
     }
@@ -267,6 +261,17 @@ mod tests {
         assert_eq!(Estimator::Oadev.max_m(n), 499);
         assert_eq!(Estimator::Mdev.max_m(n), 333);
         assert_eq!(Estimator::Totdev.max_m(n), 500);
+        // the closed forms are the last m with at least two terms
+        for n in 3..300 {
+            for est in Estimator::ALL {
+                if est == Estimator::Totdev {
+                    continue;
+                }
+                let mm = est.max_m(n);
+                assert!(mm == 0 || est.terms(n, mm) >= 2, "{est:?} {n}");
+                assert!(est.terms(n, mm + 1) < 2, "{est:?} {n}");
+            }
+        }
     }
 
     #[test]

@@ -139,6 +139,61 @@ fn d3_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64 {
     lanes_sum_sq(len, |k| d3_parts(h0[k], h1[k], h2[k], h3[k], l0[k], l1[k], l2[k], l3[k]))
 }
 
+#[inline(always)]
+fn d2_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+    let len = out.len();
+    let (h0, h1, h2) = (&h[a..a + len], &h[a + m..a + m + len], &h[a + 2 * m..a + 2 * m + len]);
+    let (l0, l1, l2) = (&l[a..a + len], &l[a + m..a + m + len], &l[a + 2 * m..a + 2 * m + len]);
+    for k in 0..len {
+        let d = d2_parts(h0[k], h1[k], h2[k], l0[k], l1[k], l2[k]);
+        out[k] = d * d;
+    }
+}
+
+#[inline(always)]
+fn d3_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+    let len = out.len();
+    let s = |o: usize| a + o..a + o + len;
+    let (h0, h1, h2, h3) = (&h[s(0)], &h[s(m)], &h[s(2 * m)], &h[s(3 * m)]);
+    let (l0, l1, l2, l3) = (&l[s(0)], &l[s(m)], &l[s(2 * m)], &l[s(3 * m)]);
+    for k in 0..len {
+        let d = d3_parts(h0[k], h1[k], h2[k], h3[k], l0[k], l1[k], l2[k], l3[k]);
+        out[k] = d * d;
+    }
+}
+
+/// `out[k] = d2(a + k, m)^2` for a gap-free record.
+pub fn d2_squares(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn wide(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+                d2_squares_body(h, l, a, m, out)
+            }
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { wide(h, l, a, m, out) };
+        }
+    }
+    d2_squares_body(h, l, a, m, out)
+}
+
+/// `out[k] = d3(a + k, m)^2` for a gap-free record.
+pub fn d3_squares(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn wide(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+                d3_squares_body(h, l, a, m, out)
+            }
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { wide(h, l, a, m, out) };
+        }
+    }
+    d3_squares_body(h, l, a, m, out)
+}
+
 multiversion!(d2_block, d2_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
 multiversion!(d3_block, d3_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
 
@@ -317,9 +372,48 @@ pub fn total_reflected(x: Points<'_>, gaps: &Gaps, off: usize, n: usize, m: usiz
     SumN { sum: s.value(), n: cnt }
 }
 
+/// Sum of the squared reflected terms of a gap-free record of `n` points from `off` with
+/// `2m <= n - 1`: at the left end `i = 1..m-1` the term is `2x_0 - x_{m-i} - 2x_i + x_{i+m}`, at
+/// the right end `i = n-m..n-2` it is `x_{i-m} - 2x_i + 2x_{n-1} - x_{2(n-1)-i-m}`. The mirrored
+/// points run backwards over the same slice as `x_i`, so both ends are straight loops.
+#[inline(always)]
+fn reflected_body(h: &[f64], l: &[f64], off: usize, n: usize, m: usize) -> f64 {
+    if m < 2 {
+        return 0.0;
+    }
+    let k = m - 1;
+    let one_end = |x0h: f64, x0l: f64, a0: usize, b0: usize| -> f64 {
+        // a: x_i (k points), b: the plain partner (x_{i+m} on the left, x_{i-m} on the right);
+        // the mirrored point is a read backwards
+        let (ah, al) = (&h[a0..a0 + k], &l[a0..a0 + k]);
+        let (bh, bl) = (&h[b0..b0 + k], &l[b0..b0 + k]);
+        let (x2h, x2l) = (2.0 * x0h, 2.0 * x0l);
+        lanes_sum_sq(k, |j| {
+            let r = k - 1 - j;
+            let th = ((x2h - ah[r]) - 2.0 * ah[j]) + bh[j];
+            let tl = ((x2l - al[r]) - 2.0 * al[j]) + bl[j];
+            th + tl
+        })
+    };
+    let left = one_end(h[off], l[off], off + 1, off + m + 1);
+    let right = one_end(h[off + n - 1], l[off + n - 1], off + n - m, off + n - 2 * m);
+    left + right
+}
+
+multiversion!(reflected_block, reflected_body, (h: &[f64], l: &[f64], off: usize, n: usize, m: usize));
+
+/// [`total_reflected`] with the gap-free fast path where it applies.
+pub fn total_reflected_fast(x: Points<'_>, gaps: &Gaps, off: usize, n: usize, m: usize) -> SumN {
+    if gaps.is_none() && n >= 3 && 2 * m <= n - 1 {
+        let cnt = 2 * (m - 1);
+        return SumN { sum: reflected_block(x.hi, x.lo, off, n, m), n: cnt as u64 };
+    }
+    total_reflected(x, gaps, off, n, m)
+}
+
 /// [`total_reflected`] over a whole record.
 pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
-    total_reflected(x, gaps, 0, x.len(), m)
+    total_reflected_fast(x, gaps, 0, x.len(), m)
 }
 
 #[cfg(test)]
@@ -349,6 +443,24 @@ mod tests {
                 let d3 = q[i + 3 * m] - 3 * q[i + 2 * m] + 3 * q[i + m] - q[i];
                 assert_eq!(p.d2(i, m), d2 as f64 / 4.0);
                 assert_eq!(p.d3(i, m), d3 as f64 / 4.0);
+            }
+        }
+    }
+
+    #[test]
+    fn reflected_fast_path_equals_generic() {
+        let y = lcg_normal(3001, 17);
+        let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
+        let x = Points { hi: &s.hi, lo: &s.lo };
+        for (off, n) in [(0usize, 3002usize), (17, 1000), (500, 2001)] {
+            for m in [1usize, 2, 3, 10, 499, 1000] {
+                if 2 * m > n - 1 {
+                    continue;
+                }
+                let a = total_reflected_fast(x, &s.gaps, off, n, m);
+                let b = total_reflected(x, &s.gaps, off, n, m);
+                assert_eq!(a.n, b.n);
+                assert!((a.sum - b.sum).abs() <= 1e-12 * b.sum.max(1e-300), "off={off} n={n} m={m}");
             }
         }
     }

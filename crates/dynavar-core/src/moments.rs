@@ -1,16 +1,15 @@
 //! Window kurtosis `K = m4 / m2^2` (biased central moments) over a moving window.
 //!
-//! The window's power sums of `z = y - r` (with a reference `r` near the window's mean) are kept
-//! in double-double and updated as samples enter and leave, so a window costs O(samples moved),
-//! not O(length). Two things would make a purely sliding update wrong, and both trigger a fresh
-//! computation of the sums from the window's own samples: the window's mean drifting far from
-//! `r` (central moments from power sums then cancel), and a sample whose `z^4` dwarfs what stays
-//! (an outlier leaving would leave its rounding behind). A fresh computation also happens when
-//! the window jumps by more than its length.
+//! The window's power sums of `z = y - r` (with a reference `r` near the window's mean) are
+//! updated as samples enter and leave, so a window costs O(samples moved), not O(length). The
+//! sums are computed afresh from the window's own samples whenever more samples have moved
+//! through them than the window holds (so rounding cannot pile up), when the window's mean has
+//! drifted more than one standard deviation from `r` (central moments from power sums would
+//! cancel), and when a sample whose `z^4` dwarfs what stays has left (an outlier would leave its
+//! rounding behind). Amortised, that is at most twice the cost of the sliding updates.
 //!
 //! For a Gaussian window of n samples `E[K] = 3(n-1)/(n+1)` and `sd(K) ~ sqrt(24/n)`.
 
-use crate::dd::Dd;
 
 /// Kurtosis of the finite values of `y` (NaN when fewer than 2 or zero variance).
 pub fn kurtosis(y: &[f64]) -> f64 {
@@ -50,14 +49,16 @@ pub struct SlidingMoments<'a> {
     hi: usize,
     r: f64,
     n: usize,
-    s: [Dd; 4],
+    s: [f64; 4],
+    /// samples pushed or popped since the last fresh computation
+    moved: usize,
     /// largest z^4 seen since the last fresh computation
     peak4: f64,
 }
 
 impl<'a> SlidingMoments<'a> {
     pub fn new(y: &'a [f64]) -> Self {
-        SlidingMoments { y, lo: 0, hi: 0, r: 0.0, n: 0, s: [Dd::ZERO; 4], peak4: 0.0 }
+        SlidingMoments { y, lo: 0, hi: 0, r: 0.0, n: 0, s: [0.0; 4], moved: 0, peak4: 0.0 }
     }
 
     fn fresh(&mut self, lo: usize, hi: usize) {
@@ -70,14 +71,25 @@ impl<'a> SlidingMoments<'a> {
             }
         }
         self.r = if n > 0 { sum / n as f64 } else { 0.0 };
-        self.s = [Dd::ZERO; 4];
-        self.n = 0;
-        self.peak4 = 0.0;
-        self.lo = lo;
-        self.hi = lo;
-        for i in lo..hi {
-            self.push(i);
+        // fresh sums over the window, four lanes per power
+        let mut acc = [[0.0f64; 4]; 4];
+        let mut peak = 0.0f64;
+        for (i, &v) in w.iter().enumerate() {
+            let z = if v.is_nan() { 0.0 } else { v - self.r };
+            let z2 = z * z;
+            let j = i % 4;
+            acc[0][j] += z;
+            acc[1][j] += z2;
+            acc[2][j] += z2 * z;
+            acc[3][j] += z2 * z2;
+            peak = peak.max(z2 * z2);
         }
+        let lane = |a: [f64; 4]| (a[0] + a[1]) + (a[2] + a[3]);
+        self.s = [lane(acc[0]), lane(acc[1]), lane(acc[2]), lane(acc[3])];
+        self.n = n;
+        self.peak4 = peak;
+        self.moved = 0;
+        self.lo = lo;
         self.hi = hi;
     }
 
@@ -89,12 +101,13 @@ impl<'a> SlidingMoments<'a> {
         }
         let z = v - self.r;
         let z2 = z * z;
-        self.s[0].add(z);
-        self.s[1].add(z2);
-        self.s[2].add(z2 * z);
-        self.s[3].add(z2 * z2);
+        self.s[0] += z;
+        self.s[1] += z2;
+        self.s[2] += z2 * z;
+        self.s[3] += z2 * z2;
         self.peak4 = self.peak4.max(z2 * z2);
         self.n += 1;
+        self.moved += 1;
     }
 
     #[inline]
@@ -105,18 +118,20 @@ impl<'a> SlidingMoments<'a> {
         }
         let z = v - self.r;
         let z2 = z * z;
-        self.s[0].add(-z);
-        self.s[1].add(-z2);
-        self.s[2].add(-(z2 * z));
-        self.s[3].add(-(z2 * z2));
+        self.s[0] -= z;
+        self.s[1] -= z2;
+        self.s[2] -= z2 * z;
+        self.s[3] -= z2 * z2;
         self.n -= 1;
+        self.moved += 1;
     }
 
     /// Moves the window to `lo..hi` and returns its kurtosis.
     pub fn kurtosis(&mut self, lo: usize, hi: usize) -> f64 {
         let len = hi - lo;
         let overlap = self.hi.min(hi).saturating_sub(self.lo.max(lo));
-        if overlap * 2 < len || self.n == 0 {
+        let moving = (self.lo.abs_diff(lo) + self.hi.abs_diff(hi)) + self.moved;
+        if overlap * 2 < len || self.n == 0 || moving > len {
             self.fresh(lo, hi);
         } else {
             for i in self.lo..lo.min(self.hi) {
@@ -155,10 +170,10 @@ impl<'a> SlidingMoments<'a> {
             return None;
         }
         let n = self.n as f64;
-        let mu = self.s[0].value() / n;
-        let e2 = self.s[1].value() / n;
-        let e3 = self.s[2].value() / n;
-        let e4 = self.s[3].value() / n;
+        let mu = self.s[0] / n;
+        let e2 = self.s[1] / n;
+        let e3 = self.s[2] / n;
+        let e4 = self.s[3] / n;
         let m2 = e2 - mu * mu;
         let m4 = e4 - 4.0 * mu * e3 + 6.0 * mu * mu * e2 - 3.0 * mu.powi(4);
         if m2 > 0.0 {

@@ -1,0 +1,86 @@
+"""Dynamic estimators: dynavar against a loop of allantools calls over the same windows.
+
+allantools has no dynamic estimator, so the way to get a DAVAR/K-DTVAR surface with it is one
+call per window. That loop is timed on an evenly spaced subset of the windows (the per-window
+cost is steady) and scaled to all of them; the script prints both the subset and the scaled
+time, the ratio, and dynavar's peak memory (kernel VmHWM, in a fresh subprocess) against the
+output's size and the input's.
+
+    python benchmarks/dynamic.py
+    python benchmarks/dynamic.py --subset 200
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+CASES = {
+    "davar": dict(n=1_000_000, kwargs=dict(window=10_000, hop=10)),
+    "kdtvar": dict(n=1_000_000, kwargs=dict(min_window=4096, max_window=32768, hop=256)),
+}
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+import dynavar
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) * 1024
+case, n, kwargs = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
+y = np.random.default_rng(1).standard_normal(n)
+y[n // 5 : 2 * n // 5] *= 2.0   # a change of noise level, so the adaptive window moves
+fn = getattr(dynavar, case)
+fn(y[:200_000], **{**kwargs, **({"window": 4000} if case == "davar" else {"min_window": 1000, "max_window": 8000})})
+base = status("VmRSS")
+t = time.perf_counter()
+r = fn(y, **kwargs)
+dt = time.perf_counter() - t
+peak = status("VmHWM")
+out = dict(seconds=dt, extra=max(0, peak - base), input=y.nbytes, output=r.devs.nbytes + r.ns.nbytes,
+           epochs=len(r.epochs), taus=len(r.taus), start=r.start.tolist(), length=r.length.tolist(),
+           estimator=r.estimator, taus_s=r.taus.tolist())
+print(json.dumps(out))
+"""
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--subset", type=int, default=100, help="windows timed with allantools")
+    ap.add_argument("--cases", nargs="+", default=list(CASES))
+    args = ap.parse_args(argv)
+    import allantools
+
+    print(f"# machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
+    print(f"{'case':<7} {'N':>9} {'epochs':>7} {'taus':>5} {'dynavar s':>10} {'allantools s (subset)':>22} "
+          f"{'allantools s (all, scaled)':>27} {'ratio':>9} {'peak mem / output':>18} {'peak mem / input':>17}")
+    for case in args.cases:
+        c = CASES[case]
+        out = subprocess.run([sys.executable, "-c", CHILD, case, str(c["n"]), json.dumps(c["kwargs"])],
+                             capture_output=True, text=True, check=True)
+        d = json.loads(out.stdout.strip().splitlines()[-1])
+        y = np.random.default_rng(1).standard_normal(c["n"])
+        y[c["n"] // 5 : 2 * c["n"] // 5] *= 2.0
+        fn = getattr(allantools, d["estimator"])
+        idx = np.linspace(0, d["epochs"] - 1, min(args.subset, d["epochs"])).astype(int)
+        t = time.perf_counter()
+        for e in idx:
+            s, l = d["start"][e], d["length"][e]
+            fn(y[s : s + l], rate=1.0, data_type="freq", taus=d["taus_s"])
+        sub = time.perf_counter() - t
+        scaled = sub * d["epochs"] / len(idx)
+        print(f"{case:<7} {c['n']:>9} {d['epochs']:>7} {d['taus']:>5} {d['seconds']:>10.3f} {sub:>22.2f} "
+              f"{scaled:>27.1f} {scaled / d['seconds']:>8.0f}x {d['extra'] / d['output']:>17.2f}x {d['extra'] / d['input']:>16.2f}x",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
