@@ -8,6 +8,8 @@ Static estimators (drop-in for allantools): :func:`adev`, :func:`oadev`, :func:`
 from ._core import __version__
 from .confidence import Confidence, confidence
 from .dynamic import DynamicResult, davar, kdtvar
+from .noise import NoiseFit, fit_noise
+from . import simulate
 from .errors import (
     DynavarError,
     InternalError,
@@ -31,6 +33,9 @@ __all__ = [
     "davar",
     "kdtvar",
     "DynamicResult",
+    "fit_noise",
+    "NoiseFit",
+    "simulate",
     "confidence",
     "Confidence",
     "DynavarError",

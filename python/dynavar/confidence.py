@@ -272,3 +272,60 @@ def confidence(res, level: float = 0.683, alpha=None) -> Confidence:
     e = edf(res, alpha)
     lo, hi = interval(res.devs, e, level)
     return Confidence(taus=res.taus, devs=res.devs, lo=lo, hi=hi, edf=e, alpha=alpha, level=level)
+
+
+def _bucket(n: int) -> int:
+    """Window sizes rounded on a 0.5 % geometric grid (EDF is smooth in N)."""
+    if n < 400:
+        return int(n)
+    return int(round(math.exp(round(math.log(n) / 0.005) * 0.005)))
+
+
+def dynamic_edf(r, alpha=None) -> np.ndarray:
+    """EDF of every value of a dynamic surface, shape (E, T).
+
+    Parameters
+    ----------
+    r : DynamicResult
+    alpha : array_like of int, shape (T,), optional
+        Noise class per tau; by default identified once on the whole record (a window holds too
+        few samples at long tau for its own identification).
+
+    Notes
+    -----
+    Window lengths are rounded on a 0.5 % geometric grid before the EDF is computed, so a
+    K-DTVAR surface with thousands of distinct lengths costs a few hundred EDF evaluations.
+    """
+    from .static import _static
+
+    if alpha is None:
+        whole = _static(r.estimator, r._data, r.rate, r.data_type, r.taus)
+        alpha_t = np.zeros(len(r.m), dtype=np.int64)
+        if len(whole.m):
+            ids = identify_noise(whole)
+            lookup = dict(zip(whole.m.tolist(), ids.tolist()))
+            alpha_t = np.array([lookup.get(int(m), 0) for m in r.m], dtype=np.int64)
+    else:
+        alpha_t = np.broadcast_to(np.asarray(alpha, dtype=np.int64), r.m.shape)
+    d, unmod, overl, _ = _FAMILY[r.estimator]
+    points = r.length + (1 if r.data_type == "freq" else 0)
+    out = np.full(r.devs.shape, np.nan)
+    cache: dict = {}
+    for e, n in enumerate(points):
+        nb = _bucket(int(n))
+        for j, (m, a) in enumerate(zip(r.m, alpha_t)):
+            if r.ns[e, j] == 0:
+                continue
+            key = (int(a), int(m), nb)
+            v = cache.get(key)
+            if v is None:
+                if r.estimator == "totdev":
+                    v = edf_totvar(int(a), int(m), nb)
+                else:
+                    try:
+                        v = edf_greenhall(int(a), d, int(m), nb, overl, not unmod)
+                    except (InvalidArgumentError, ZeroDivisionError):
+                        v = float("nan")
+                cache[key] = v
+            out[e, j] = v
+    return out

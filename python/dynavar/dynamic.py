@@ -95,6 +95,49 @@ class DynamicResult:
         """The samples of epoch `e` (a view into the analysed data)."""
         return self._data[self.start[e] : self.start[e] + self.length[e]]
 
+    def edf(self, alpha=None) -> np.ndarray:
+        """Equivalent degrees of freedom of every value, shape (E, T); see
+        :func:`dynavar.confidence.dynamic_edf`."""
+        from .confidence import dynamic_edf
+
+        return dynamic_edf(self, alpha)
+
+    def confidence(self, level: float = 0.683, alpha=None):
+        """Chi-square bounds of every value: ``(lo, hi)``, each of shape (E, T)."""
+        from .confidence import interval
+
+        if not (isinstance(level, (int, float)) and 0 < level < 1):
+            raise InvalidArgumentError(f"level={level!r} must be a number in (0, 1)")
+        return interval(self.devs, self.edf(alpha), level)
+
+    def fit_noise(self, *, units="deg/h", terms="QNBKR", method="wnnls", alpha=None):
+        """IEEE-952 coefficients of every epoch, as (E,) arrays in a :class:`dynavar.NoiseFit`.
+
+        All epochs are fitted at once (batched weighted NNLS, EDF weights per epoch and tau).
+        """
+        from .noise import TERMS, _check_terms, _make_fit, _slopes, check_units, fit_curves
+
+        units = check_units(units)
+        terms = _check_terms(terms)
+        if self.estimator in ("mdev", "tdev"):
+            raise InvalidArgumentError(f"the IEEE-952 model is for the Allan variance, not {self.estimator}")
+        E = len(self.epochs)
+        if method == "slopes":
+            vals = _slopes(self.taus, self.devs, terms)
+            nan = {k: np.full(E, np.nan) for k in TERMS}
+            return _make_fit(vals, nan, units, "slopes", terms, "none")
+        if method != "wnnls":
+            raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
+        e = self.edf(alpha)
+        c, sd, act = fit_curves(self.taus, self.devs**2, e, terms)
+        internal = {k: np.zeros(E) for k in TERMS}
+        sd_int = {k: np.full(E, np.nan) for k in TERMS}
+        for j, k in enumerate(terms):
+            internal[k] = np.sqrt(c[:, j])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sd_int[k] = np.where(act[:, j] & (c[:, j] > 0), sd[:, j] / (2 * np.sqrt(c[:, j])), np.nan)
+        return _make_fit(internal, sd_int, units, "wnnls", terms, "edf")
+
     def to_frame(self):
         """Long-format :class:`pandas.DataFrame` with columns epoch, tau, dev, n (pandas needed)."""
         try:

@@ -17,6 +17,7 @@ pub mod moments;
 pub mod noise_id;
 pub mod schedule;
 pub mod series;
+pub mod simulate;
 pub mod taus;
 mod testutil;
 

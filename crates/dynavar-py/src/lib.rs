@@ -283,6 +283,32 @@ fn dynamic_eval<'py>(
     Ok(surface(py, result?))
 }
 
+/// simulate(kind, n, std, seed, tc=0.0, tau0=1.0) -> samples
+/// kind: "white", "random_walk", "flicker", "markov"
+#[pyfunction]
+#[pyo3(signature = (kind, n, std, seed, tc=0.0, tau0=1.0))]
+fn simulate<'py>(py: Python<'py>, kind: &str, n: usize, std: f64, seed: u64, tc: f64, tau0: f64) -> PyResult<F64Array<'py>> {
+    use dynavar_core::simulate as sim;
+    let v = run(py, || {
+        if !std.is_finite() || std < 0.0 {
+            return Err(CoreError::InvalidArgument { name: "std", value: std.to_string(), reason: "must be finite and >= 0".into() });
+        }
+        Ok(match kind {
+            "white" => sim::white(n, std, seed),
+            "random_walk" => sim::random_walk(n, std, seed),
+            "flicker" => sim::flicker(n, std, seed),
+            "markov" => {
+                if !(tc > 0.0 && tc.is_finite()) || !(tau0 > 0.0 && tau0.is_finite()) {
+                    return Err(CoreError::InvalidArgument { name: "tc", value: tc.to_string(), reason: "correlation time and tau0 must be finite and > 0".into() });
+                }
+                sim::markov(n, std, tc, tau0, seed)
+            }
+            other => return Err(CoreError::InvalidArgument { name: "kind", value: format!("{other:?}"), reason: "is not one of 'white', 'random_walk', 'flicker', 'markov'".into() }),
+        })
+    })?;
+    Ok(v.into_pyarray(py))
+}
+
 /// Raises inside the panic guard; exists so the tests can show a core panic becomes
 /// `InternalError` instead of aborting the interpreter.
 #[pyfunction]
@@ -302,6 +328,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(max_m, m)?)?;
     m.add_function(wrap_pyfunction!(dynamic_eval, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add("DynavarError", py.get_type::<DynavarError>())?;
     m.add("InvalidArgumentError", py.get_type::<InvalidArgumentError>())?;
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;

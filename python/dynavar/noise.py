@@ -1,0 +1,265 @@
+"""IEEE Std 952 noise coefficients from Allan-family deviations.
+
+Model (IEEE Std 952-1997, Annex C; ALGORITHMS.md section 4), with tau in seconds:
+
+    AVAR(tau) = 3 Q^2/tau^2 + N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2
+
+It is linear in ``c = (Q^2, N^2, B^2, K^2, R^2)``. The fit (paper eq. 10) solves the
+non-negative least-squares problem with each row divided by the standard error of its AVAR
+estimate, ``sigma_i = AVAR_i sqrt(2/edf_i)``, so every tau counts by its confidence rather than its
+size. The standard errors are taken from the model curve itself, refined over three passes
+(iteratively reweighted; the first pass uses the measured values), which keeps the
+downward-fluctuating estimates from being over-weighted.
+
+The non-negative solution is found exactly, for one curve or a batch of curves at once, by
+solving the weighted least-squares problem on every subset of the chosen terms and keeping the
+best one whose coefficients are all >= 0 (with at most five terms there are 31 subsets; the
+non-negative optimum is the unconstrained optimum on its own active set).
+
+Uncertainty: ``cov(c) = (A_a^T W A_a)^{-1}`` over the active terms with the EDF-based weights,
+propagated to ``sqrt(c)``. AVAR estimates at neighbouring taus are positively correlated, so
+these standard errors are optimistic (typically by a factor of 1.5 to 3 for octave grids).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+from .units import TERMS, check_units, report_units, to_rad_per_s_factor, to_report_factor
+
+_LN2PI = 2.0 * math.log(2.0) / math.pi
+
+
+def design(taus, terms: str = TERMS) -> np.ndarray:
+    """Model matrix, shape (T, len(terms)): AVAR = design @ (Q^2, N^2, B^2, K^2, R^2)."""
+    t = np.asarray(taus, dtype=float)
+    cols = {"Q": 3.0 / t**2, "N": 1.0 / t, "B": np.full_like(t, _LN2PI), "K": t / 3.0, "R": t**2 / 2.0}
+    return np.stack([cols[k] for k in terms], axis=-1)
+
+
+def _check_terms(terms) -> str:
+    if not isinstance(terms, str) or not terms or any(c not in TERMS for c in terms) or len(set(terms)) != len(terms):
+        raise InvalidArgumentError(f"terms={terms!r} must be a non-empty selection of the letters 'QNBKR'")
+    return "".join(c for c in TERMS if c in terms)
+
+
+def _nnls_batch(A, y, w):
+    """min ||w (A c - y)|| with c >= 0, for a batch: A (T, p), y (E, T), w (E, T) -> c (E, p),
+    active mask (E, p), inverse normal matrices (E, p, p) on the active set (zeros elsewhere)."""
+    E, T = y.shape
+    p = A.shape[1]
+    # scale columns for conditioning
+    scale = np.sqrt(np.nanmean(A**2, axis=0))
+    As = A / scale
+    best_c = np.zeros((E, p))
+    best_r = np.full(E, np.inf)
+    best_inv = np.zeros((E, p, p))
+    best_act = np.zeros((E, p), dtype=bool)
+    Aw = w[:, :, None] * As[None, :, :]  # (E, T, p)
+    yw = w * y
+    for k in range(1, p + 1):
+        for sub in itertools.combinations(range(p), k):
+            idx = list(sub)
+            M = Aw[:, :, idx]  # (E, T, k)
+            G = np.einsum("etk,etl->ekl", M, M)
+            h = np.einsum("etk,et->ek", M, yw)
+            ok = np.linalg.cond(G) < 1e12
+            Gs = np.where(ok[:, None, None], G, np.eye(k)[None])
+            inv = np.linalg.inv(Gs)
+            c = np.einsum("ekl,el->ek", inv, h)
+            feas = ok & np.all(c >= 0, axis=1)
+            r = np.sum((np.einsum("etk,ek->et", M, c) - yw) ** 2, axis=1)
+            better = feas & (r < best_r)
+            if better.any():
+                best_r[better] = r[better]
+                cc = np.zeros((better.sum(), p))
+                cc[:, idx] = c[better]
+                best_c[better] = cc
+                ii = np.zeros((better.sum(), p, p))
+                ii[np.ix_(np.arange(better.sum()), idx, idx)] = inv[better]
+                best_inv[better] = ii
+                aa = np.zeros((better.sum(), p), dtype=bool)
+                aa[:, idx] = True
+                best_act[better] = aa
+    # undo the column scaling
+    c = best_c / scale
+    inv = best_inv / np.outer(scale, scale)[None]
+    return c, best_act, inv
+
+
+def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3):
+    """Batched weighted NNLS: avar (E, T), edf (E, T) or None -> (c (E, p), sd_c (E, p), active)."""
+    A = design(taus, terms)
+    avar = np.atleast_2d(np.asarray(avar, dtype=float))
+    valid = np.isfinite(avar) & (avar > 0)
+    if edf is None:
+        e = np.ones_like(avar)
+    else:
+        e = np.broadcast_to(np.asarray(edf, dtype=float), avar.shape)
+        valid &= np.isfinite(e) & (e > 0)
+        e = np.where(valid, e, 1.0)
+    y = np.where(valid, avar, 0.0)
+    level = np.where(valid, avar, 1.0)
+    for _ in range(passes):
+        sigma = level * np.sqrt(2.0 / e)
+        w = np.where(valid, 1.0 / sigma, 0.0)
+        c, act, inv = _nnls_batch(A, y, w)
+        model = c @ A.T
+        level = np.where(valid & (model > 0), model, level)
+    sd = np.sqrt(np.clip(np.einsum("ekk->ek", inv), 0, None))
+    sd[~act] = np.nan
+    return c, sd, act
+
+
+@dataclass
+class NoiseFit:
+    """IEEE-952 coefficients in report units (floats, or (E,) arrays for a dynamic result).
+
+    Attributes
+    ----------
+    Q, N, B, K, R : float or ndarray
+        Angle quantisation, angle random walk, bias instability, rate random walk, rate ramp
+        (0 for a term not selected or fitted to zero).
+    uncertainty : dict
+        One standard error per term (NaN where the term is inactive); see the module notes.
+    units : dict
+        Report unit of each coefficient.
+    rate_units : str
+        Unit of the rate data.
+    method : str
+        "wnnls" (weighted non-negative least squares) or "slopes" (asymptote read-off).
+    """
+
+    Q: float | np.ndarray
+    N: float | np.ndarray
+    B: float | np.ndarray
+    K: float | np.ndarray
+    R: float | np.ndarray
+    uncertainty: dict
+    units: dict
+    rate_units: str
+    method: str
+    terms: str = TERMS
+    weights: str = "edf"
+    _internal: dict = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict:
+        """Coefficients, uncertainties and units as plain Python values."""
+        conv = lambda v: v.tolist() if isinstance(v, np.ndarray) else float(v)  # noqa: E731
+        return {
+            k: {"value": conv(getattr(self, k)), "uncertainty": conv(self.uncertainty[k]), "unit": self.units[k]}
+            for k in TERMS
+        } | {"rate_units": self.rate_units, "method": self.method, "weights": self.weights}
+
+    def model_adev(self, taus) -> np.ndarray:
+        """The fitted model's Allan deviation at `taus` (seconds), in the rate unit."""
+        c = np.array([self._internal[k] for k in TERMS], dtype=float)
+        return np.sqrt(design(taus) @ (c**2).T)
+
+    def to_kalibr(self) -> dict:
+        """Kalibr IMU noise parameters: ``gyroscope_noise_density`` = N in rad/s/sqrt(Hz) and
+        ``gyroscope_random_walk`` = K in rad/s^2/sqrt(Hz)."""
+        f = to_rad_per_s_factor(self.rate_units)
+        return {
+            "gyroscope_noise_density": self._internal["N"] * f,
+            "gyroscope_random_walk": self._internal["K"] * f,
+        }
+
+
+def _make_fit(internal: dict, sd_internal: dict, units: str, method: str, terms: str, weights: str) -> NoiseFit:
+    vals = {k: internal[k] * to_report_factor(k, units) for k in TERMS}
+    unc = {k: sd_internal[k] * to_report_factor(k, units) for k in TERMS}
+    return NoiseFit(**vals, uncertainty=unc, units=report_units(units), rate_units=units, method=method,
+                    terms=terms, weights=weights, _internal=internal)
+
+
+def _slopes(taus, devs, terms):
+    """Tangent read-off: each asymptote touches the curve from below, so each coefficient is the
+    minimum over tau of the curve divided by its asymptote's shape (N: sigma sqrt(tau), the
+    -1/2 line at tau = 1 s; K: sigma sqrt(3/tau), the +1/2 line at 3 s; B: minimum / 0.664;
+    Q: sigma tau / sqrt(3); R: sigma sqrt(2) / tau)."""
+    t = np.asarray(taus, float)
+    s = np.atleast_2d(np.asarray(devs, float))
+    shapes = {"Q": t / np.sqrt(3), "N": np.sqrt(t), "B": np.full_like(t, 1 / math.sqrt(_LN2PI)), "K": np.sqrt(3 / t), "R": np.sqrt(2) / t}
+    out = {k: np.zeros(s.shape[0]) for k in TERMS}
+    for k in terms:
+        out[k] = np.nanmin(s * shapes[k][None, :], axis=1)
+    return out
+
+
+def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method="wnnls") -> NoiseFit:
+    """Fit the IEEE-952 coefficients to a deviation curve.
+
+    Parameters
+    ----------
+    res : StaticResult or array_like
+        A result of :func:`dynavar.oadev`/:func:`dynavar.totdev`/..., or the taus (seconds)
+        when `devs` is given.
+    devs : array_like, optional
+        Allan deviations at `res` (taus), in the rate unit.
+    edf : array_like, optional
+        Equivalent degrees of freedom per tau (bare arrays only). Without it the fit weights by
+        relative error alone and warns that the weights are approximate.
+    units : {"deg/h", "deg/s", "rad/s", "1"}, default "deg/h"
+        Unit of the rate data.
+    terms : str, default "QNBKR"
+        Which terms to fit.
+    method : {"wnnls", "slopes"}, default "wnnls"
+        Weighted non-negative least squares, or the textbook read-off of the asymptotes.
+
+    Returns
+    -------
+    NoiseFit
+    """
+    from .confidence import edf as edf_of
+    from .confidence import identify_noise
+    from .dynamic import DynamicResult
+    from .static import StaticResult
+
+    units = check_units(units)
+    terms = _check_terms(terms)
+    if method not in ("wnnls", "slopes"):
+        raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
+    if isinstance(res, DynamicResult):
+        return res.fit_noise(units=units, terms=terms, method=method)
+    weights = "edf"
+    if isinstance(res, StaticResult):
+        if devs is not None:
+            raise InvalidArgumentError("give either a result or taus and devs, not both")
+        taus, d = res.taus, res.devs
+        if res.estimator in ("mdev", "tdev"):
+            raise InvalidArgumentError(f"the IEEE-952 model is for the Allan variance; fit a result of oadev, adev or totdev, not {res.estimator}")
+        alpha = res.alpha if res.alpha is not None else identify_noise(res)
+        e = edf_of(res, alpha)
+    else:
+        if devs is None:
+            raise InvalidArgumentError("fit_noise(taus, devs): devs is missing")
+        taus = np.asarray(res, dtype=float)
+        d = np.asarray(devs, dtype=float)
+        if taus.shape != d.shape or taus.ndim != 1:
+            raise InvalidArgumentError(f"taus and devs must be 1-D of the same length, got {taus.shape} and {d.shape}")
+        if np.any(~np.isfinite(taus)) or np.any(taus <= 0):
+            raise InvalidArgumentError("taus must be finite and > 0 (seconds)")
+        if edf is None:
+            warnings.warn("fit_noise: no EDF given, weighting by relative error only; the weights are approximate", stacklevel=2)
+            e = None
+            weights = "relative"
+        else:
+            e = np.asarray(edf, dtype=float)
+    if method == "slopes":
+        vals = {k: float(v[0]) for k, v in _slopes(taus, d, terms).items()}
+        return _make_fit(vals, {k: math.nan for k in TERMS}, units, "slopes", terms, "none")
+    c, sd, act = fit_curves(taus, d**2, None if e is None else e[None, :], terms)
+    internal = {k: 0.0 for k in TERMS}
+    sd_int = {k: math.nan for k in TERMS}
+    for j, k in enumerate(terms):
+        internal[k] = float(math.sqrt(c[0, j]))
+        if act[0, j] and c[0, j] > 0:
+            sd_int[k] = float(sd[0, j] / (2 * math.sqrt(c[0, j])))
+    return _make_fit(internal, sd_int, units, "wnnls", terms, weights)

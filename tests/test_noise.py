@@ -1,0 +1,196 @@
+"""Simulation with known truth and IEEE-952 coefficient fitting."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import dynavar
+from dynavar import simulate
+from dynavar.noise import design, fit_curves
+from dynavar.units import to_report_factor
+
+RATE = 100.0
+
+
+SEEDS = [11, 12, 13, 14, 15]
+
+
+def pooled_covered(make, taus, theory, alpha, family_level=0.99):
+    """Average the AVAR of five seeded records; at every tau the closed form must lie inside the
+    chi-square interval of that average (EDF summed over the records), at a family-wise level
+    over the taus (Bonferroni)."""
+    avars, edfs = [], []
+    for seed in SEEDS:
+        res = dynavar.oadev(make(seed), rate=RATE, taus=taus)
+        ci = dynavar.confidence(res, alpha=alpha)
+        avars.append(res.devs**2)
+        edfs.append(ci.edf)
+    avar = np.mean(avars, axis=0)
+    edf = np.sum(edfs, axis=0)
+    level = 1 - (1 - family_level) / len(avar)
+    lo, hi = dynavar.confidence.__globals__["interval"](np.sqrt(avar), edf, level)
+    th = np.asarray(theory(res.taus))
+    return (lo <= th) & (th <= hi)
+
+
+def test_white_rate_noise_closed_form():
+    N = 0.01 * 60  # deg/h*sqrt(s)
+    ok = pooled_covered(lambda s: simulate.gyro(2**17, RATE, N=0.01, seed=s).data, "octave", lambda t: N / np.sqrt(t), 0)
+    assert ok.all()
+
+
+def test_white_angle_noise_closed_form():
+    Q = 10.0 / to_report_factor("Q", "deg/h")
+    # differenced white angle noise: AVAR = 3 Q^2 / tau^2 exactly (m >= 1)
+    ok = pooled_covered(lambda s: simulate.gyro(2**17, RATE, Q=10.0, seed=s).data, RATE ** -1 * 2.0 ** np.arange(0, 9),
+                        lambda t: np.sqrt(3) * Q / t, 2)
+    assert ok.all()
+
+
+def test_rate_random_walk_closed_form():
+    K = 5.0 / 60  # deg/h/sqrt(s)
+    tau0 = 1 / RATE
+    # discrete random walk of steps K sqrt(tau0): AVAR = K^2 tau/3 + K^2 tau0^2/(6 tau)
+    ok = pooled_covered(lambda s: simulate.gyro(2**17, RATE, K=5.0, seed=s).data, "octave",
+                        lambda t: np.sqrt(K**2 * t / 3 + K**2 * tau0**2 / (6 * t)), -2)
+    assert ok.all()
+
+
+def test_flicker_rate_noise_closed_form():
+    level = np.sqrt(2 * math.log(2) / math.pi) * 0.5
+    # (2 ln2/pi) B^2 is the flicker floor for tau0 << tau << T: m = 8 .. N/64 here (at m = 1 the
+    # discrete spectrum's high-frequency part adds about 40 %, and within a few tau of the record
+    # length the generator's start-up from rest adds a few per cent)
+    ok = pooled_covered(lambda s: simulate.gyro(2**17, RATE, B=0.5, seed=s).data, RATE ** -1 * 2.0 ** np.arange(3, 12),
+                        lambda t: np.full(len(t), level), -1)
+    assert ok.all()
+
+
+def test_ramp_closed_form_is_exact():
+    g = simulate.gyro(10_000, RATE, R=7.0, units="deg/h")
+    res = dynavar.oadev(g.data, rate=RATE)
+    R = 7.0 / 3600  # deg/h/s
+    np.testing.assert_allclose(res.devs, R * res.taus / np.sqrt(2), rtol=1e-9)
+
+
+def test_markov_and_sinusoid_humps():
+    y = simulate.markov(2**18, RATE, std=1.0, tc=2.0, seed=3)
+    res = dynavar.oadev(y, rate=RATE, taus="all" if False else RATE ** -1 * np.unique(np.logspace(0, 4, 120).astype(int)))
+    assert abs(res.taus[np.argmax(res.devs)] / (1.89 * 2.0) - 1) < 0.2
+    f0 = 0.5
+    s = simulate.sinusoid(2**16, RATE, amplitude=1.0, frequency=f0)
+    res = dynavar.oadev(s, rate=RATE, taus=RATE ** -1 * np.arange(10, 200))
+    assert abs(res.taus[np.argmax(res.devs)] * f0 / 0.371 - 1) < 0.05
+
+
+def test_simulation_is_reproducible():
+    a = simulate.gyro(1000, RATE, N=0.1, B=0.1, K=0.1, Q=1.0, seed=5).data
+    b = simulate.gyro(1000, RATE, N=0.1, B=0.1, K=0.1, Q=1.0, seed=5).data
+    c = simulate.gyro(1000, RATE, N=0.1, B=0.1, K=0.1, Q=1.0, seed=6).data
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+TRUE = dict(Q=2.0, N=0.005, B=0.1, K=0.5, R=0.0)
+
+
+def test_exact_model_curve_recovers_all_five():
+    taus = np.logspace(-2, 4, 40)
+    # hand-worked internal values (rate in deg/h, tau in s)
+    Qi = 2.0e-6 * 180 / math.pi * 3600  # urad -> rad -> deg -> deg/h*s
+    Ni, Bi, Ki, Ri = 0.005 * 60, 0.1, 0.2 / 60, 3.0 / 3600
+    adev = np.sqrt(3 * Qi**2 / taus**2 + Ni**2 / taus + 2 * math.log(2) / math.pi * Bi**2 + Ki**2 * taus / 3 + Ri**2 * taus**2 / 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = dynavar.fit_noise(taus, adev, units="deg/h")
+    for k, v in dict(Q=2.0, N=0.005, B=0.1, K=0.2, R=3.0).items():
+        assert getattr(fit, k) == pytest.approx(v, rel=1e-3), k
+    assert fit.units == {"Q": "urad", "N": "deg/sqrt(h)", "B": "deg/h", "K": "deg/h^1.5", "R": "deg/h^2"}
+    # the same curve in deg/s gives the same report values
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit_s = dynavar.fit_noise(taus, adev / 3600, units="deg/s")
+    for k in "QNBKR":
+        assert getattr(fit_s, k) == pytest.approx(getattr(fit, k), rel=1e-6)
+
+
+def test_bare_arrays_warn():
+    with pytest.warns(UserWarning, match="weights are approximate"):
+        dynavar.fit_noise([1.0, 2.0, 4.0], [1.0, 0.7, 0.5], units="1")
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_simulated_gyro_coefficients(seed):
+    g = simulate.gyro(2**21, RATE, **TRUE, units="deg/h", seed=seed)
+    res = dynavar.oadev(g.data, rate=RATE)
+    fit = dynavar.fit_noise(res, units="deg/h", terms="QNBK")
+    assert fit.Q == pytest.approx(TRUE["Q"], rel=0.05)
+    assert fit.N == pytest.approx(TRUE["N"], rel=0.02)
+    assert fit.B == pytest.approx(TRUE["B"], rel=0.15)
+    assert fit.K == pytest.approx(TRUE["K"], rel=0.40)
+    for k in "QNBK":
+        assert np.isfinite(fit.uncertainty[k]) and fit.uncertainty[k] > 0
+
+
+def test_units_and_kalibr_by_hand():
+    # N = 0.1 deg/sqrt(h): 6 deg/h*sqrt(s) = 6/3600 deg/s*sqrt(s) = (6/3600)*pi/180 rad/s/sqrt(Hz)
+    taus = np.logspace(-1, 3, 30)
+    Ni, Ki = 6.0, 0.5 / 60  # deg/h*sqrt(s); K = 0.5 deg/h^1.5
+    adev = np.sqrt(Ni**2 / taus + Ki**2 * taus / 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = dynavar.fit_noise(taus, adev, units="deg/h", terms="NK")
+    k = fit.to_kalibr()
+    assert k["gyroscope_noise_density"] == pytest.approx(6.0 / 3600 * math.pi / 180, rel=1e-6)
+    assert k["gyroscope_random_walk"] == pytest.approx((0.5 / 60) / 3600 * math.pi / 180, rel=1e-6)
+    assert to_report_factor("N", "rad/s") == pytest.approx(180 / math.pi * 3600 / 60)
+    assert to_report_factor("R", "deg/s") == pytest.approx(3600 * 3600)
+    d = fit.to_dict()
+    assert d["N"]["unit"] == "deg/sqrt(h)" and d["N"]["value"] == pytest.approx(0.1, rel=1e-6)
+
+
+def test_slopes_method_on_exact_curve():
+    taus = np.logspace(-2, 4, 200)
+    Ni, Ki = 0.3, 0.2 / 60
+    adev = np.sqrt(Ni**2 / taus + Ki**2 * taus / 3)
+    fit = dynavar.fit_noise(taus, adev, edf=np.full(200, 100.0), units="deg/h", terms="NK", method="slopes")
+    assert fit.N == pytest.approx(0.005, rel=1e-3)
+    assert fit.K == pytest.approx(0.2, rel=1e-3)
+
+
+def test_batched_nnls_equals_scipy():
+    from scipy.optimize import nnls
+
+    rng = np.random.default_rng(2)
+    taus = np.logspace(-1, 3, 14)
+    A = design(taus)
+    avar = (A @ np.array([0.0, 1.0, 0.3, 0.01, 0.0]))[None, :] * np.exp(0.3 * rng.standard_normal((50, 14)))
+    edf = np.full((50, 14), 30.0)
+    c, _, _ = fit_curves(taus, avar, edf, passes=1)
+    for e in range(50):
+        w = 1 / (avar[e] * np.sqrt(2 / 30))
+        ref, _ = nnls(A * w[:, None], avar[e] * w)
+        np.testing.assert_allclose(c[e], ref, rtol=1e-6, atol=1e-12 * np.abs(ref).max())
+
+
+def test_paper_step_per_epoch_N_follows_truth():
+    sim = simulate.paper_step(seed=3)
+    r = dynavar.kdtvar(sim.data, min_window=401, max_window=801)
+    fit = r.fit_noise(units="1", terms="NB")
+    centre = r.start + r.length / 2
+    for lo, hi, want in [(0, 600, 1.0), (1500, 2500, 2.0), (3800, 6000, 1.0)]:
+        sel = (centre > lo) & (centre < hi)
+        assert np.median(fit.N[sel]) == pytest.approx(want, rel=0.08)
+    assert fit.N.shape == r.epochs.shape
+
+
+def test_many_epochs_fit_quickly_and_match_single_fits():
+    y = simulate.gyro(200_000, RATE, N=0.01, K=0.5, seed=4).data
+    r = dynavar.davar(y, rate=RATE, window=4000, hop=20)
+    fit = r.fit_noise(terms="NK")
+    assert len(fit.N) == len(r.epochs) > 9000
+    e = 1234
+    c, _, _ = fit_curves(r.taus, r.devs[e : e + 1] ** 2, r.edf()[e : e + 1], "NK")
+    assert fit.N[e] == pytest.approx(math.sqrt(c[0, 0]) / 60)
