@@ -60,10 +60,11 @@ def test_rate_random_walk_closed_form():
 
 def test_flicker_rate_noise_closed_form():
     level = np.sqrt(2 * math.log(2) / math.pi) * 0.5
-    # (2 ln2/pi) B^2 is the flicker floor for tau0 << tau << T: m = 8 .. N/64 here (at m = 1 the
-    # discrete spectrum's high-frequency part adds about 40 %, and within a few tau of the record
-    # length the generator's start-up from rest adds a few per cent)
-    ok = pooled_covered(lambda s: simulate.gyro(2**17, RATE, B=0.5, seed=s).data, RATE ** -1 * 2.0 ** np.arange(3, 12),
+    # (2 ln2/pi) B^2 is the flicker floor for tau0 << tau << T: m = 16 .. N/64 here. Below that
+    # the discrete process sits above its asymptote (measured over 20 seeds: +44 % at m = 1,
+    # +15 % at 2, +5 % at 4, +1.6 % at 8, within 0.5 % from 16 on), which the pooled interval of
+    # five records (EDF ~1e5 at m = 8) resolves.
+    ok = pooled_covered(lambda s: simulate.gyro(2**17, RATE, B=0.5, seed=s).data, RATE ** -1 * 2.0 ** np.arange(4, 12),
                         lambda t: np.full(len(t), level), -1)
     assert ok.all()
 
