@@ -195,3 +195,23 @@ def test_many_epochs_fit_quickly_and_match_single_fits():
     e = 1234
     c, _, _ = fit_curves(r.taus, r.devs[e : e + 1] ** 2, r.edf()[e : e + 1], "NK")
     assert fit.N[e] == pytest.approx(math.sqrt(c[0, 0]) / 60)
+
+
+def test_fog_startup_truth_and_transient():
+    sim = simulate.fog_startup(seed=2)
+    assert len(sim.data) == 9780 and sim.rate == pytest.approx(1 / 0.3)
+    assert sim.truth["N"].shape == (9780,) and np.all(sim.truth["N"][6000:] == 0.0103)
+    assert sim.truth["N"][0] == pytest.approx(3 * 0.0103)
+    # the warm-up drift settles: early mean far above the late mean
+    assert sim.data[:300].mean() - sim.data[-3000:].mean() > 10
+    with pytest.raises(ValueError, match="unknown parameters"):
+        simulate.fog_startup(bogus=1)
+
+
+def test_gyro_startup_option():
+    s = simulate.gyro(5000, 10.0, N=0.01, seed=1, startup=dict(drift0=5.0, drift_tc=50.0, noise_gain0=2.0, noise_tc=100.0))
+    assert s.truth["N"][0] == pytest.approx(0.02) and s.truth["N"][-1] == pytest.approx(0.01, rel=1e-3)
+    base = simulate.gyro(5000, 10.0, N=0.01, seed=1)
+    diff = s.data - base.data  # the drift plus the extra noise of the gain
+    assert diff[:100].mean() > 3.5 and abs(diff[-1000:].mean()) < 0.1
+    assert np.std(diff[:100] - 5 * np.exp(-np.arange(100) / 10.0 / 50.0)) > np.std(diff[-1000:])

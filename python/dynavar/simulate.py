@@ -85,8 +85,23 @@ def components(n, rate, *, Q=0.0, N=0.0, B=0.0, K=0.0, R=0.0, units="deg/h", see
     return out
 
 
-def gyro(n, rate, *, Q=0.0, N=0.0, B=0.0, K=0.0, R=0.0, units="deg/h", seed=None) -> Simulation:
-    """A stationary gyro with the given IEEE-952 coefficients (report units).
+def startup_transient(n, rate, *, drift0=0.0, drift_tc=300.0, noise_gain0=1.0, noise_tc=400.0, settle=None):
+    """An exponentially settling warm-up: a drift ``drift0 exp(-t/drift_tc)`` (rate units) and a
+    noise-intensity gain ``1 + (noise_gain0 - 1) exp(-t/noise_tc)`` (1 from sample `settle` on,
+    when given). Returns ``(drift, gain)``, each of shape (n,)."""
+    n, rate = _check_n_rate(n, rate)
+    for name, v in dict(drift_tc=drift_tc, noise_tc=noise_tc).items():
+        if not (np.isfinite(v) and v > 0):
+            raise InvalidArgumentError(f"{name}={v!r} must be finite and > 0 (seconds)")
+    t = np.arange(n) / rate
+    gain = 1.0 + (noise_gain0 - 1.0) * np.exp(-t / noise_tc)
+    if settle is not None:
+        gain[int(settle):] = 1.0
+    return drift0 * np.exp(-t / drift_tc), gain
+
+
+def gyro(n, rate, *, Q=0.0, N=0.0, B=0.0, K=0.0, R=0.0, units="deg/h", seed=None, startup=None) -> Simulation:
+    """A gyro with the given IEEE-952 coefficients (report units).
 
     Parameters
     ----------
@@ -101,14 +116,26 @@ def gyro(n, rate, *, Q=0.0, N=0.0, B=0.0, K=0.0, R=0.0, units="deg/h", seed=None
     units : {"deg/h", "deg/s", "rad/s", "1"}
         Unit of the output rate.
     seed : int, optional
+    startup : dict, optional
+        Keyword arguments of :func:`startup_transient`: adds a settling drift and scales the
+        N and B terms by the decaying gain; the truth of N and B then becomes an (n,) array.
 
     Returns
     -------
     Simulation
     """
     comp = components(n, rate, Q=Q, N=N, B=B, K=K, R=R, units=units, seed=seed)
-    data = sum(comp.values())
-    return Simulation(np.ascontiguousarray(data), float(rate), check_units(units), dict(Q=Q, N=N, B=B, K=K, R=R))
+    truth = dict(Q=Q, N=N, B=B, K=K, R=R)
+    if startup:
+        drift, gain = startup_transient(n, rate, **startup)
+        comp["N"] *= gain
+        comp["B"] *= gain
+        comp["drift"] = drift
+        truth["N"], truth["B"] = N * gain, B * gain
+    data = comp.pop("Q")
+    for k in list(comp):
+        data += comp.pop(k)  # in place: one record-sized array at a time
+    return Simulation(np.ascontiguousarray(data), float(rate), check_units(units), truth, {"startup": startup or {}})
 
 
 def markov(n, rate, *, std, tc, seed=None) -> np.ndarray:
@@ -150,12 +177,7 @@ def fog_startup(seed=None, **overrides) -> Simulation:
     if unknown:
         raise InvalidArgumentError(f"fog_startup() got unknown parameters {sorted(unknown)}; known: {sorted(p)}")
     p.update(overrides)
-    n, rate = _check_n_rate(p["n"], p["rate"])
-    comp = components(n, rate, Q=p["Q"], N=p["N"], B=p["B"], K=p["K"], R=p["R"], units="deg/h", seed=seed)
-    t = np.arange(n) / rate
-    gain = 1.0 + (p["noise_gain0"] - 1.0) * np.exp(-t / p["noise_tc"])
-    gain[p["settle"]:] = 1.0
-    drift = p["drift0"] * np.exp(-t / p["drift_tc"])
-    data = comp["Q"] + gain * (comp["N"] + comp["B"]) + comp["K"] + comp["R"] + drift
-    truth = {"Q": p["Q"], "N": p["N"] * gain, "B": p["B"] * gain, "K": p["K"], "R": p["R"]}
+    startup = dict(drift0=p["drift0"], drift_tc=p["drift_tc"], noise_gain0=p["noise_gain0"], noise_tc=p["noise_tc"], settle=p["settle"])
+    sim = gyro(p["n"], p["rate"], Q=p["Q"], N=p["N"], B=p["B"], K=p["K"], R=p["R"], units="deg/h", seed=seed, startup=startup)
+    data, truth, rate = sim.data, sim.truth, sim.rate
     return Simulation(np.ascontiguousarray(data), rate, "deg/h", truth, {**p, "stationary_from": p["settle"]})
