@@ -210,7 +210,7 @@ def test_fog_startup_truth_and_transient():
 
 def test_gyro_startup_option():
     s = simulate.gyro(5000, 10.0, N=0.01, seed=1, startup=dict(drift0=5.0, drift_tc=50.0, noise_gain0=2.0, noise_tc=100.0))
-    assert s.truth["N"][0] == pytest.approx(0.02) and s.truth["N"][-1] == pytest.approx(0.01, rel=1e-3)
+    assert s.truth["N"][0] == pytest.approx(0.02) and s.truth["N"][-1] == pytest.approx(0.01 * (1 + np.exp(-499.9 / 100)), rel=1e-6)
     base = simulate.gyro(5000, 10.0, N=0.01, seed=1)
     diff = s.data - base.data  # the drift plus the extra noise of the gain
     assert diff[:100].mean() > 3.5 and abs(diff[-1000:].mean()) < 0.1
