@@ -9,7 +9,7 @@ from ._core import __version__
 from .confidence import Confidence, confidence
 from .dynamic import DynamicResult, davar, kdtvar
 from .noise import NoiseFit, fit_noise
-from . import simulate
+from . import io, simulate
 from .errors import (
     DynavarError,
     InternalError,
@@ -36,6 +36,7 @@ __all__ = [
     "fit_noise",
     "NoiseFit",
     "simulate",
+    "io",
     "confidence",
     "Confidence",
     "DynavarError",

@@ -1,22 +1,114 @@
-"""The ``dynavar`` command line."""
+"""The ``dynavar`` command line: ``analyze``, ``simulate`` and ``demo``.
+
+Exit status 0 on success; 2 on bad input, with one line on stderr that says what and where;
+130 when interrupted. Nothing half-written is left in the output directory.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import pathlib
 import sys
+import time
 
 import numpy as np
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        sys.stderr.write(f"dynavar: error: {message}\n")
+        raise SystemExit(2)
+
+
+class Bar:
+    """A progress bar on stderr, drawn only on a terminal and without --quiet."""
+
+    def __init__(self, enabled: bool, label: str = ""):
+        self.enabled = enabled
+        self.label = label
+        self.t0 = time.monotonic()
+
+    def __call__(self, done, total):
+        if not self.enabled:
+            return
+        width = 30
+        k = int(width * done / max(total, 1))
+        sys.stderr.write(f"\r{self.label:<24} [{'#' * k}{'.' * (width - k)}] {done}/{total} taus {time.monotonic() - self.t0:5.1f} s")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _analyze(args) -> int:
+    from .analysis import Options, analyze_axis, check_options, write_outputs
+    from .io import read
+
+    rec = read(args.file, time_column=args.time_column, topic=args.topic)
+    cols = rec.columns
+    if args.column:
+        missing = [c for c in args.column if c not in cols and not (c.isdigit() and 1 <= int(c) <= len(cols))]
+        if missing:
+            raise _InputError(f"{args.file}: no column {missing[0]!r}; columns are {list(cols)}")
+        names = list(cols)
+        pick = [names[int(c) - 1] if c.isdigit() and c not in cols else c for c in args.column]
+        cols = {c: cols[c] for c in pick}
+    rate = args.rate if args.rate is not None else rec.rate
+    if rate is None:
+        raise _InputError(f"{args.file}: no time column to infer the sampling rate from; give --rate HZ")
+    threshold = args.threshold
+    if threshold != "auto":
+        try:
+            threshold = float(threshold)
+        except ValueError:
+            raise _InputError(f"--threshold={args.threshold!r} must be a number or 'auto'") from None
+    opts = Options(rate=rate, columns=list(cols), data_type=args.data_type, units=args.units, method=args.method,
+                   window=args.window, min_window=args.min_window, max_window=args.max_window,
+                   window_step=args.window_step, threshold=threshold, hop=args.hop)
+    check_options(opts, rec.n)
+    show = (not args.quiet) and sys.stderr.isatty()
+    results = []
+    for name, y in cols.items():
+        results.append(analyze_axis(name, y, rate, opts, progress=Bar(show, f"{name} {args.method}")))
+    out = args.out or "dynavar-out"
+    summary = write_outputs(results, rec, rate, opts, out)
+    if not args.quiet:
+        print(f"dynavar: analysed {len(results)} axis(es) of {rec.n} samples at {rate:g} Hz; wrote {len(summary['files'])} files to {out}/")
+        for a in results:
+            f = a.fit
+            print(f"  {a.name}: N = {f.N:.4g} {f.units['N']}, B = {f.B:.4g} {f.units['B']}, K = {f.K:.4g} {f.units['K']}; {a.verdict}")
+    return 0
+
+
+def _simulate(args) -> int:
+    from . import simulate
+    from .io import write_csv
+
+    if args.scenario == "paper-step":
+        sim = simulate.paper_step(seed=args.seed)
+    elif args.scenario == "fog-startup":
+        sim = simulate.fog_startup(seed=args.seed)
+    else:
+        sim = simulate.gyro(args.n, args.rate, Q=args.Q, N=args.N, B=args.B, K=args.K, R=args.R, units=args.units, seed=args.seed)
+    out = pathlib.Path(args.out)
+    t = np.arange(len(sim.data)) / sim.rate
+    unit = sim.units.replace("/", "p") if sim.units != "1" else "rate"
+    tmp = out.with_name(out.name + ".part")
+    write_csv(tmp, {"time_s": t, f"rate_{unit}": sim.data})
+    tmp.replace(out)
+    print(f"dynavar: wrote {len(sim.data)} samples at {sim.rate:g} Hz to {out}")
+    return 0
+
+
 def _demo(args) -> int:
-    """A short static example on a simulated gyro: white rate noise plus a rate random walk."""
+    """A short example on a simulated gyro: white rate noise plus a rate random walk."""
     import dynavar
 
     rng = np.random.default_rng(args.seed)
     rate = 100.0
     n = 200_000
-    N = 0.1  # deg/h * sqrt(s) ... white rate noise density in rate-unit * sqrt(s)
-    K = 0.002  # rate random walk in rate-unit / sqrt(s)
+    N = 0.1
+    K = 0.002
     y = N * np.sqrt(rate) * rng.standard_normal(n) + np.cumsum(K / np.sqrt(rate) * rng.standard_normal(n))
     res = dynavar.oadev(y, rate=rate, taus="octave")
     ci = dynavar.confidence(res)
@@ -25,24 +117,66 @@ def _demo(args) -> int:
     print(f"{'tau [s]':>10} {'ADEV':>12} {'68% lo':>12} {'68% hi':>12} {'terms':>8} {'noise':>15} {'model':>12}")
     names = {2: "white PM", 1: "flicker PM", 0: "white FM", -1: "flicker FM", -2: "random-walk FM"}
     for t, d, lo, hi, n_, a in zip(res.taus, res.devs, ci.lo, ci.hi, res.ns, ci.alpha):
-        model = np.sqrt(N**2 / t + K**2 * t / 3)
+        model = math.sqrt(N**2 / t + K**2 * t / 3)
         print(f"{t:>10.3g} {d:>12.4e} {lo:>12.4e} {hi:>12.4e} {n_:>8d} {names[int(a)]:>15} {model:>12.4e}")
     return 0
 
 
+class _InputError(Exception):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="dynavar", description="Allan-family and dynamic (K-DTVAR) variance analysis of gyros and clocks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    a = sub.add_parser("analyze", help="analyse a recording and write a report")
+    a.add_argument("file", help="CSV/TSV/whitespace text (.gz ok), .npy, .parquet, or a ROS bag")
+    a.add_argument("--rate", type=float, help="sampling rate in Hz (default: from a time column)")
+    a.add_argument("--column", action="append", help="axis column name or 1-based number (repeatable; default: all)")
+    a.add_argument("--time-column", help="name of the time column (default: t, time, timestamp, ...)")
+    a.add_argument("--topic", help="ROS bag topic (default: the first sensor_msgs/Imu)")
+    a.add_argument("--data-type", choices=["rate", "angle"], default="rate")
+    a.add_argument("--units", choices=["deg/h", "deg/s", "rad/s", "1"], help="rate unit (default: from the column name, else deg/h)")
+    a.add_argument("--method", choices=["kdtvar", "davar", "static"], default="kdtvar")
+    a.add_argument("--window", type=int, help="DAVAR window in samples")
+    a.add_argument("--min-window", type=int)
+    a.add_argument("--max-window", type=int)
+    a.add_argument("--window-step", type=float)
+    a.add_argument("--threshold", default="auto", help="kurtosis threshold k, or 'auto'")
+    a.add_argument("--hop", type=int)
+    a.add_argument("--out", help="output directory (default: dynavar-out)")
+    a.add_argument("--quiet", action="store_true", help="no progress bar, no summary lines")
+    a.set_defaults(func=_analyze)
+    s = sub.add_parser("simulate", help="write a simulated record as CSV")
+    s.add_argument("scenario", choices=["paper-step", "fog-startup", "gyro"])
+    s.add_argument("--out", required=True)
+    s.add_argument("--seed", type=int)
+    s.add_argument("--n", type=int, default=100_000)
+    s.add_argument("--rate", type=float, default=100.0)
+    s.add_argument("--units", default="deg/h")
+    for k in "QNBKR":
+        s.add_argument(f"--{k}", type=float, default=0.0)
+    s.set_defaults(func=_simulate)
+    d = sub.add_parser("demo", help="run a short example and print its results")
+    d.add_argument("--seed", type=int, default=1)
+    d.add_argument("--out", default=None, help="output directory (reserved for the report)")
+    d.set_defaults(func=_demo)
+    return p
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="dynavar", description="Allan-family and dynamic variance analysis")
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run a short example and print its results")
-    demo.add_argument("--seed", type=int, default=1)
-    demo.add_argument("--out", default=None, help="output directory (reserved for the report)")
-    demo.set_defaults(func=_demo)
-    args = parser.parse_args(argv)
+    from .errors import DynavarError
+
+    args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except KeyboardInterrupt:
-        print("dynavar: interrupted", file=sys.stderr)
+        sys.stderr.write("\ndynavar: interrupted; nothing was written\n")
         return 130
+    except (DynavarError, _InputError, ValueError, OSError) as exc:
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"dynavar: error: {msg}\n")
+        return 2
 
 
 if __name__ == "__main__":

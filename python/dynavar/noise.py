@@ -93,27 +93,59 @@ def _nnls_batch(A, y, w):
     return c, best_act, inv
 
 
-def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3):
-    """Batched weighted NNLS: avar (E, T), edf (E, T) or None -> (c (E, p), sd_c (E, p), active)."""
+def _irls(A, y, valid, r2, eps, passes):
+    level = np.where(valid, y, 1.0)
+    for _ in range(passes):
+        sigma = level * np.sqrt(r2 + eps[:, None] ** 2)
+        w = np.where(valid, 1.0 / sigma, 0.0)
+        c, act, inv = _nnls_batch(A, y, w)
+        model = c @ A.T
+        level = np.where(valid & (model > 0), model, level)
+    chi2 = np.sum((w * (model - y)) ** 2, axis=1)
+    return c, act, inv, chi2
+
+
+def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: float = 4.0):
+    """Batched weighted NNLS: avar (E, T), edf (E, T) or None -> (c (E, p), sd_c (E, p), active).
+
+    When a curve's reduced chi-square exceeds `misfit` (the data have structure the five-term
+    model lacks, as real sensors do), a relative model error ``eps`` is added in quadrature to
+    every tau's statistical error, ``sigma = AVAR sqrt(2/edf + eps^2)``, with eps chosen (per curve)
+    so that the reduced chi-square is 1. Without it the most precise short taus would dictate the
+    whole curve. Where the model fits, eps stays 0 and the weights are the EDF ones.
+    """
     A = design(taus, terms)
     avar = np.atleast_2d(np.asarray(avar, dtype=float))
+    E = avar.shape[0]
     valid = np.isfinite(avar) & (avar > 0)
     if edf is None:
-        e = np.ones_like(avar)
+        e = np.full(avar.shape, 2.0)  # relative weights: every tau the same relative error
     else:
         e = np.broadcast_to(np.asarray(edf, dtype=float), avar.shape)
         valid &= np.isfinite(e) & (e > 0)
         e = np.where(valid, e, 1.0)
     y = np.where(valid, avar, 0.0)
-    level = np.where(valid, avar, 1.0)
-    for _ in range(passes):
-        sigma = level * np.sqrt(2.0 / e)
-        w = np.where(valid, 1.0 / sigma, 0.0)
-        c, act, inv = _nnls_batch(A, y, w)
-        model = c @ A.T
-        level = np.where(valid & (model > 0), model, level)
+    r2 = 2.0 / e
+    eps = np.zeros(E)
+    c, act, inv, chi2 = _irls(A, y, valid, r2, eps, passes)
+    dof = np.maximum(1, valid.sum(axis=1) - act.sum(axis=1))
+    bad = (chi2 / dof > misfit) & (edf is not None)
+    if bad.any():
+        lo = np.full(E, -4.0)  # log10 eps bounds
+        hi = np.full(E, 0.5)
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            trial = np.where(bad, 10.0 ** mid, 0.0)
+            _, act_t, _, chi_t = _irls(A, y, valid, r2, trial, passes)
+            dof_t = np.maximum(1, valid.sum(axis=1) - act_t.sum(axis=1))
+            too_big = chi_t / dof_t > 1.0
+            lo = np.where(bad & too_big, mid, lo)
+            hi = np.where(bad & ~too_big, mid, hi)
+        eps = np.where(bad, 10.0 ** hi, 0.0)
+        c, act, inv, chi2 = _irls(A, y, valid, r2, eps, passes)
     sd = np.sqrt(np.clip(np.einsum("ekk->ek", inv), 0, None))
     sd[~act] = np.nan
+    fit_curves.last_eps = eps
     return c, sd, act
 
 

@@ -1,0 +1,101 @@
+"""The self-contained ``report.html``: figures embedded as PNG data, an interactive 3-D surface
+with plotly.js embedded (works offline, no CDN), a summary table per axis, the run's parameters
+and the package version."""
+
+from __future__ import annotations
+
+import base64
+import datetime
+import html
+import pathlib
+
+import numpy as np
+
+from . import __version__
+from .units import TERMS
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1100px;color:#222}
+h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:1em 0;font-size:.92em} td,th{border:1px solid #ccc;padding:.3em .6em;text-align:right}
+th{background:#f3f3f3} td.l,th.l{text-align:left} img{max-width:100%;margin:.5em 0;border:1px solid #eee}
+.verdict{padding:.5em .8em;background:#f6f8fa;border-left:4px solid #3b7;margin:1em 0}
+.params{font-family:monospace;font-size:.85em;background:#fafafa;padding:.8em;white-space:pre-wrap}
+"""
+
+
+def _img(path: pathlib.Path) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img alt="{html.escape(path.name)}" src="data:image/png;base64,{data}">'
+
+
+def _fmt(v):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return html.escape(str(v))
+    if not np.isfinite(v):
+        return "-"
+    return f"{v:.4g}"
+
+
+def _plotly_surface(a, include_js: bool) -> str:
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    r = a.dynamic
+    z = np.log10(np.where(r.devs > 0, r.devs, np.nan))
+    fig = go.Figure(go.Surface(x=np.log10(r.taus), y=r.epochs, z=z, colorscale="Viridis",
+                               colorbar=dict(title=f"log10 dev [{a.units}]")))
+    fig.update_layout(title=f"{a.name}: {r.params['method'].upper()} ({r.estimator}), interactive",
+                      scene=dict(xaxis_title="log10(tau / s)", yaxis_title="time [s]", zaxis_title=f"log10(dev / {a.units})"),
+                      height=600, margin=dict(l=0, r=0, t=40, b=0))
+    return pio.to_html(fig, full_html=False, include_plotlyjs=include_js, div_id=f"surface-{abs(hash(a.name))}")
+
+
+def render(results, record, rate, opts, figures, fig_dir) -> str:
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>dynavar report: {html.escape(pathlib.Path(record.source).name)}</title>",
+             f"<style>{CSS}</style></head><body>",
+             f"<h1>dynavar report: {html.escape(pathlib.Path(record.source).name)}</h1>",
+             f"<p>{record.n} samples per axis at {rate:.6g} Hz ({record.n / rate:.6g} s), axes: "
+             f"{', '.join(html.escape(a.name) for a in results)}. Method: <b>{html.escape(opts.method)}</b>. "
+             f"dynavar {html.escape(__version__)}, {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}.</p>"]
+    # summary table
+    parts.append("<h2>Summary</h2><table><tr><th class='l'>axis</th><th class='l'>unit</th>")
+    first = results[0].fit
+    for k in TERMS:
+        parts.append(f"<th>{k} [{html.escape(first.units[k])}]</th>")
+    parts.append("<th class='l'>over time (median, 5-95 %)</th><th class='l'>verdict</th></tr>")
+    for a in results:
+        parts.append(f"<tr><td class='l'>{html.escape(a.name)}</td><td class='l'>{html.escape(a.units)}</td>")
+        for k in TERMS:
+            parts.append(f"<td>{_fmt(getattr(a.fit, k))} &plusmn; {_fmt(a.fit.uncertainty[k])}</td>")
+        spread = ""
+        if a.dfit is not None:
+            spread = "; ".join(
+                f"{k} {_fmt(np.nanmedian(getattr(a.dfit, k)))} ({_fmt(np.nanpercentile(getattr(a.dfit, k), 5))}-{_fmt(np.nanpercentile(getattr(a.dfit, k), 95))})"
+                for k in a.dfit.terms)
+        parts.append(f"<td class='l'>{spread or '-'}</td><td class='l'>{html.escape(a.verdict)}</td></tr>")
+    parts.append("</table><p>Static coefficients: weighted non-negative fit of the IEEE Std 952 model to the "
+                 "overlapping Allan variance (EDF weights); &plusmn; is one standard error from the fit, "
+                 "optimistic because neighbouring taus are correlated.</p>")
+    include_js = True
+    for a in results:
+        parts.append(f"<h2>Axis {html.escape(a.name)}</h2>")
+        parts.append(f"<div class='verdict'>{html.escape(a.verdict)}</div>")
+        if a.dynamic is not None:
+            parts.append(_plotly_surface(a, include_js))
+            include_js = False
+        for f in figures.get(a.name, []):
+            parts.append(_img(fig_dir / f))
+        rows = "".join(f"<tr><td>{_fmt(t)}</td><td>{_fmt(d)}</td><td>{_fmt(lo)}</td><td>{_fmt(hi)}</td><td>{int(n)}</td><td>{int(al)}</td></tr>"
+                       for t, d, lo, hi, n, al in zip(a.static.taus, a.static.devs, a.ci.lo, a.ci.hi, a.static.ns, a.ci.alpha))
+        parts.append(f"<details><summary>static {a.static.estimator} table</summary><table><tr><th>tau [s]</th><th>dev [{html.escape(a.units)}]</th>"
+                     f"<th>lo</th><th>hi</th><th>terms</th><th>alpha</th></tr>{rows}</table></details>")
+    params = {k: v for k, v in vars(opts).items()}
+    for a in results:
+        if a.dynamic is not None:
+            params[f"{a.name} schedule"] = a.dynamic.params
+    parts.append("<h2>Run parameters</h2><div class='params'>" + html.escape("\n".join(f"{k}: {v}" for k, v in params.items())) + "</div>")
+    parts.append("</body></html>")
+    return "".join(parts)
