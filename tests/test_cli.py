@@ -224,3 +224,40 @@ def test_real_three_axis_recording(tmp_path, capsys):
         # the ADIS16405 datasheet gives an angle random walk of 2 deg/sqrt(h)
         assert 1.0 < e["static"]["coefficients"]["N"]["value"] < 4.0
     assert dt < 300
+
+
+def test_progress_bar_draws_and_stays_quiet_off_terminal(tmp_path, capsys, gyro3):
+    from dynavar.cli import Bar
+
+    b = Bar(True, "gx kdtvar")
+    b(3, 10)
+    b(10, 10)
+    err = capsys.readouterr().err
+    assert "[#########" in err and "3/10 taus" in err and err.endswith("\n")
+    np.save(tmp_path / "a.npy", gyro3["gx_dps"])
+    code = main(["analyze", str(tmp_path / "a.npy"), "--rate", "50", "--out", str(tmp_path / "o")])
+    out, err = capsys.readouterr()
+    assert code == 0 and err == ""  # stderr is not a terminal here: no bar
+    assert "wrote" in out
+
+
+def test_ctrl_c_stops_cleanly(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    y = simulate.gyro(3_000_000, 100.0, N=0.1, seed=1).data
+    np.save(tmp_path / "big.npy", y)
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "dynavar.cli", "analyze", str(tmp_path / "big.npy"), "--rate", "100",
+                          "--method", "davar", "--window", "300000", "--hop", "50", "--out", str(out)],
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    p.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    _, err = p.communicate(timeout=30)
+    assert time.monotonic() - t0 < 5
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not out.exists()
+    assert [q.name for q in tmp_path.iterdir()] == ["big.npy"]
