@@ -101,24 +101,10 @@ def _simulate(args) -> int:
 
 
 def _demo(args) -> int:
-    """A short example on a simulated gyro: white rate noise plus a rate random walk."""
-    import dynavar
+    """The paper's scenarios, K-DTVAR against DAVAR, in one report."""
+    from .demo import run
 
-    rng = np.random.default_rng(args.seed)
-    rate = 100.0
-    n = 200_000
-    N = 0.1
-    K = 0.002
-    y = N * np.sqrt(rate) * rng.standard_normal(n) + np.cumsum(K / np.sqrt(rate) * rng.standard_normal(n))
-    res = dynavar.oadev(y, rate=rate, taus="octave")
-    ci = dynavar.confidence(res)
-    print(f"dynavar {dynavar.__version__}: overlapping Allan deviation of a simulated gyro "
-          f"({n} samples at {rate:g} Hz, N = {N}, K = {K})")
-    print(f"{'tau [s]':>10} {'ADEV':>12} {'68% lo':>12} {'68% hi':>12} {'terms':>8} {'noise':>15} {'model':>12}")
-    names = {2: "white PM", 1: "flicker PM", 0: "white FM", -1: "flicker FM", -2: "random-walk FM"}
-    for t, d, lo, hi, n_, a in zip(res.taus, res.devs, ci.lo, ci.hi, res.ns, ci.alpha):
-        model = math.sqrt(N**2 / t + K**2 * t / 3)
-        print(f"{t:>10.3g} {d:>12.4e} {lo:>12.4e} {hi:>12.4e} {n_:>8d} {names[int(a)]:>15} {model:>12.4e}")
+    run(args.out, seed=args.seed)
     return 0
 
 
@@ -157,9 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     for k in "QNBKR":
         s.add_argument(f"--{k}", type=float, default=0.0)
     s.set_defaults(func=_simulate)
-    d = sub.add_parser("demo", help="run a short example and print its results")
+    d = sub.add_parser("demo", help="the paper's scenarios: K-DTVAR against DAVAR, in one report")
     d.add_argument("--seed", type=int, default=1)
-    d.add_argument("--out", default=None, help="output directory (reserved for the report)")
+    d.add_argument("--out", default="dynavar-demo", help="output directory (default: dynavar-demo)")
     d.set_defaults(func=_demo)
     return p
 
