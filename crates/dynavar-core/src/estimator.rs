@@ -18,7 +18,7 @@
 
 use crate::error::{CoreError, Result};
 use crate::kernels::{allan_sum, hadamard_sum, total_reflected_sum, Points, SumN};
-use crate::series::Series;
+use crate::series::{DataType, Series};
 use crate::taus::TauSpec;
 use rayon::prelude::*;
 
@@ -221,6 +221,47 @@ pub fn evaluate(prep: &Prepared<'_>, est: Estimator, ms: &[usize]) -> StaticOutp
         out.ns.push(s.n);
     }
     out
+}
+
+/// The static estimator `est` on `data` (rate or angle samples at `rate` Hz) at the taus `spec`
+/// names. Gap-free rate data at power-of-two factors (the octave grid) take the block-sum path
+/// of [`crate::pyramid`], which needs no angle series; everything else prepares the exact angle
+/// series and runs the kernels.
+pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec: &TauSpec) -> Result<StaticOutput> {
+    if dt == DataType::Rate {
+        let tau0 = crate::series::check_rate(rate)?;
+        let n = data.len() + 1;
+        let max_m = est.max_m(n);
+        let ms = spec.factors(tau0, max_m);
+        if max_m > 0 && crate::pyramid::applicable(est, &ms) && crate::series::scan(data)? == 0 {
+            let mean = crate::series::finite_mean(data);
+            let sums = crate::pyramid::sums(data, mean, est, &ms);
+            let sums: Vec<SumN> = if est == Estimator::Totdev {
+                sums.into_par_iter()
+                    .zip(ms.par_iter())
+                    .map(|(s, &m)| {
+                        let r = crate::pyramid::total_edges(data, mean, m);
+                        SumN { sum: s.sum + r.sum, n: s.n + r.n }
+                    })
+                    .collect()
+            } else {
+                sums
+            };
+            let mut out = StaticOutput { m: vec![], taus: vec![], devs: vec![], ns: vec![] };
+            for (&m, s) in ms.iter().zip(sums) {
+                if s.n < 2 {
+                    continue;
+                }
+                out.m.push(m);
+                out.taus.push(m as f64 * tau0);
+                out.devs.push(variance_from(est, m, tau0, 1.0, s).sqrt());
+                out.ns.push(s.n);
+            }
+            return Ok(out);
+        }
+    }
+    let series = Series::new(data, rate, dt)?;
+    compute(&series, est, spec)
 }
 
 /// The static estimator `est` on `series` at the taus `spec` names.

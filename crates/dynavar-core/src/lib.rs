@@ -15,6 +15,7 @@ pub mod estimator;
 pub mod kernels;
 pub mod moments;
 pub mod noise_id;
+pub mod pyramid;
 pub mod schedule;
 pub mod series;
 pub mod simulate;
@@ -22,6 +23,6 @@ pub mod taus;
 mod testutil;
 
 pub use error::{CoreError, Result};
-pub use estimator::{compute, Estimator, Prepared, StaticOutput};
+pub use estimator::{compute, compute_data, Estimator, Prepared, StaticOutput};
 pub use series::{DataType, Series};
 pub use taus::TauSpec;

@@ -150,7 +150,7 @@ pub fn check_rate(rate: f64) -> Result<f64> {
 }
 
 /// Scans the data once: rejects inf, counts NaN.
-fn scan(data: &[f64]) -> Result<usize> {
+pub(crate) fn scan(data: &[f64]) -> Result<usize> {
     if data.is_empty() {
         return Err(CoreError::TooShort { what: "data".into(), have: 0, need: 2 });
     }

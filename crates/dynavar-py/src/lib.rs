@@ -90,8 +90,7 @@ fn static_dev<'py>(
         let dt = DataType::parse(data_type)?;
         let est = Estimator::parse(estimator)?;
         let spec = tau_spec(taus_kind, taus_seconds)?;
-        let series = Series::new(x, rate, dt)?;
-        dynavar_core::compute(&series, est, &spec)
+        dynavar_core::compute_data(x, rate, dt, est, &spec)
     })?;
     let m: Vec<u64> = out.m.iter().map(|&v| v as u64).collect();
     Ok((m.into_pyarray(py), out.taus.into_pyarray(py), out.devs.into_pyarray(py), out.ns.into_pyarray(py)))

@@ -1,0 +1,29 @@
+//! Timing of the block-sum path per factor (profiling aid).
+use dynavar_core::{compute_data, pyramid, DataType, Estimator, TauSpec};
+use std::time::Instant;
+
+fn main() {
+    let n = 10_000_000;
+    let mut s = 1u64;
+    let y: Vec<f64> = (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        })
+        .collect();
+    let mean = 0.5;
+    let small: Vec<usize> = (0..=14).map(|j| 1usize << j).collect();
+    let t = Instant::now();
+    pyramid::sums(&y, mean, Estimator::Oadev, &small);
+    println!("small levels (15) {:?}", t.elapsed());
+    for j in [15, 18, 21] {
+        let t = Instant::now();
+        pyramid::sums(&y, mean, Estimator::Oadev, &[1 << j]);
+        println!("level 2^{j} {:?}", t.elapsed());
+    }
+    for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev] {
+        let t = Instant::now();
+        compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave).unwrap();
+        println!("{} total {:?}", est.name(), t.elapsed());
+    }
+}
