@@ -2,15 +2,11 @@
 use dynavar_core::{compute_data, pyramid, DataType, Estimator, TauSpec};
 use std::time::Instant;
 
+mod common;
+
 fn main() {
     let n = 10_000_000;
-    let mut s = 1u64;
-    let y: Vec<f64> = (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        })
-        .collect();
+    let y = common::uniform(n);
     let mean = 0.5;
     let small: Vec<usize> = (0..=14).map(|j| 1usize << j).collect();
     let t = Instant::now();

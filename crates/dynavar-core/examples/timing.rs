@@ -3,15 +3,11 @@
 use dynavar_core::{estimator::Prepared, DataType, Estimator, Series, TauSpec};
 use std::time::Instant;
 
+mod common;
+
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(10_000_000);
-    let mut s = 1u64;
-    let y: Vec<f64> = (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        })
-        .collect();
+    let y = common::uniform(n);
     let t = Instant::now();
     let series = Series::new(&y, 1.0, DataType::Rate).unwrap();
     println!("prepare {:?}", t.elapsed());

@@ -84,7 +84,7 @@ impl<'a> Points<'a> {
 /// Sum of `f(k)^2` for `k in 0..len` with eight independent accumulators, so the compiler can
 /// keep the loop in vector registers.
 #[inline(always)]
-fn lanes_sum_sq(len: usize, f: impl Fn(usize) -> f64) -> f64 {
+pub(crate) fn lanes_sum_sq(len: usize, f: impl Fn(usize) -> f64) -> f64 {
     let mut acc = [0.0f64; 8];
     let full = len - len % 8;
     let mut k = 0;
@@ -162,37 +162,35 @@ fn d3_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
     }
 }
 
-/// `out[k] = d2(a + k, m)^2` for a gap-free record.
-pub fn d2_squares(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            unsafe fn wide(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
-                d2_squares_body(h, l, a, m, out)
+/// Like [`multiversion`] for the loops that write into a slice.
+macro_rules! multiversion_into {
+    ($(#[$doc:meta])* $name:ident, $body:ident) => {
+        $(#[$doc])*
+        pub fn $name(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    #[target_feature(enable = "avx2")]
+                    unsafe fn wide(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
+                        $body(h, l, a, m, out)
+                    }
+                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    return unsafe { wide(h, l, a, m, out) };
+                }
             }
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { wide(h, l, a, m, out) };
+            $body(h, l, a, m, out)
         }
-    }
-    d2_squares_body(h, l, a, m, out)
+    };
 }
 
-/// `out[k] = d3(a + k, m)^2` for a gap-free record.
-pub fn d3_squares(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            unsafe fn wide(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
-                d3_squares_body(h, l, a, m, out)
-            }
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { wide(h, l, a, m, out) };
-        }
-    }
-    d3_squares_body(h, l, a, m, out)
-}
+multiversion_into!(
+    /// `out[k] = d2(a + k, m)^2` for a gap-free record.
+    d2_squares, d2_squares_body
+);
+multiversion_into!(
+    /// `out[k] = d3(a + k, m)^2` for a gap-free record.
+    d3_squares, d3_squares_body
+);
 
 multiversion!(d2_block, d2_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
 multiversion!(d3_block, d3_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));

@@ -24,7 +24,7 @@
 
 use crate::dd::{two_sum, Dd};
 use crate::estimator::Estimator;
-use crate::kernels::SumN;
+use crate::kernels::{lanes_sum_sq, SumN};
 use rayon::prelude::*;
 
 const SMALL_LOG: u32 = 14;
@@ -61,26 +61,6 @@ fn positions(k: Kind, m_samples: usize, m: usize) -> usize {
         Kind::Hadamard => n.saturating_sub(3 * m),
         Kind::Modified => (n + 1).saturating_sub(3 * m),
     }
-}
-
-#[inline(always)]
-fn sq_sum(len: usize, f: impl Fn(usize) -> f64) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let full = len - len % 8;
-    let mut k = 0;
-    while k < full {
-        for (j, a) in acc.iter_mut().enumerate() {
-            let v = f(k + j);
-            *a += v * v;
-        }
-        k += 8;
-    }
-    let mut t = 0.0;
-    for k in full..len {
-        let v = f(k);
-        t += v * v;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + t
 }
 
 /// Per-tile results: one numerator per requested small level, the tile's block sum and first
@@ -172,15 +152,15 @@ fn tile(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u3
             sums[next] = if cnt == 0 { 0.0 } else { match k {
                 Kind::Allan => {
                     let (s0, s1) = (&s[..cnt], &s[m..m + cnt]);
-                    sq_sum(cnt, |q| s1[q] - s0[q])
+                    lanes_sum_sq(cnt, |q| s1[q] - s0[q])
                 }
                 Kind::Hadamard => {
                     let (s0, s1, s2) = (&s[..cnt], &s[m..m + cnt], &s[2 * m..2 * m + cnt]);
-                    sq_sum(cnt, |q| (s2[q] - 2.0 * s1[q]) + s0[q])
+                    lanes_sum_sq(cnt, |q| (s2[q] - 2.0 * s1[q]) + s0[q])
                 }
                 Kind::Modified => {
                     let (t0, t1) = (&t[..cnt], &t[m..m + cnt]);
-                    sq_sum(cnt, |q| t1[q] - t0[q])
+                    lanes_sum_sq(cnt, |q| t1[q] - t0[q])
                 }
             } };
             next += 1;
@@ -498,6 +478,9 @@ mod tests {
             let mut y = lcg_normal(n, n as u64);
             for (i, v) in y.iter_mut().enumerate() {
                 *v += 1e3 + 1e-4 * i as f64;
+            }
+            if n > 1000 {
+                y[n / 3] = 1e8; // an outlier: block sums keep it local
             }
             let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
             let prep = Prepared::new(&s, true);
