@@ -261,3 +261,26 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert "interrupted" in err and "Traceback" not in err
     assert not out.exists()
     assert [q.name for q in tmp_path.iterdir()] == ["big.npy"]
+
+
+def test_dead_axis_is_skipped_and_empty_cells_are_missing(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    y = rng.standard_normal(6000)
+    lines = ["time,gx,dead"] + [f"{i / 10:.1f},{'' if i in (100, 2000) else f'{y[i]:.6f}'},0" for i in range(6000)]
+    (tmp_path / "f.csv").write_text("\n".join(lines) + "\n")
+    code = main(["analyze", str(tmp_path / "f.csv"), "--out", str(tmp_path / "o"), "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == 0
+    assert "column 'dead' is constant" in err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert list(s["axes"]) == ["gx"]
+    # the two empty cells are missing samples: terms touching them are not counted
+    assert s["axes"]["gx"]["static"]["taus_s"][0] == pytest.approx(0.1)
+    full = dynavar.oadev(y, rate=10.0)
+    y2 = y.copy()
+    y2[[100, 2000]] = np.nan
+    gap = dynavar.oadev(y2, rate=10.0)
+    np.testing.assert_allclose(s["axes"]["gx"]["static"]["devs"], gap.devs, rtol=1e-6)
+    # every term at m = 2048 contains sample 2000, so that tau is gone; the others differ
+    assert len(gap.devs) == len(full.devs) - 1
+    assert not np.allclose(gap.devs, full.devs[: len(gap.devs)], rtol=1e-9)

@@ -134,6 +134,8 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
     """Write every output into a temporary directory beside `out_dir`, then move them in."""
     from . import plots, report
 
+    warnings.filterwarnings("ignore", module="matplotlib")
+
     out = pathlib.Path(out_dir)
     parent = out.parent if out.parent != pathlib.Path("") else pathlib.Path(".")
     parent.mkdir(parents=True, exist_ok=True)
@@ -205,6 +207,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
         summary = {
             "dynavar_version": __version__,
             "source": record.source,
+            "notes": list(record.notes),
             "rate_hz": rate,
             "samples": record.n,
             "options": {k: v for k, v in vars(opts).items()},

@@ -68,9 +68,19 @@ def _analyze(args) -> int:
     check_options(opts, rec.n)
     show = (not args.quiet) and sys.stderr.isatty()
     results = []
+    skipped = []
     for name, y in cols.items():
+        finite = y[np.isfinite(y)]
+        if finite.size < 32 or np.ptp(finite) == 0:
+            skipped.append(name)
+            continue
         results.append(analyze_axis(name, y, rate, opts, progress=Bar(show, f"{name} {args.method}")))
+    if not results:
+        raise _InputError(f"{args.file}: every column is constant or has fewer than 32 finite samples ({', '.join(skipped)})")
+    for name in skipped:
+        sys.stderr.write(f"dynavar: note: column {name!r} is constant (a dead axis?) or nearly empty; skipped\n")
     out = args.out or "dynavar-out"
+    rec.notes.extend(f"column {n!r} skipped: constant or fewer than 32 finite samples" for n in skipped)
     summary = write_outputs(results, rec, rate, opts, out)
     if not args.quiet:
         print(f"dynavar: analysed {len(results)} axis(es) of {rec.n} samples at {rate:g} Hz; wrote {len(summary['files'])} files to {out}/")

@@ -147,10 +147,10 @@ def read_text(path, time_column=None) -> Record:
         names = [f"col{i + 1}" for i in range(ncol)]
     if len(set(names)) != len(names):
         _fail(path, f"header repeats a column name: {names}", line=body[0][0])
-    # fast path: all rows in one go
+    # fast path: all rows in one go; an empty cell is a missing sample (NaN)
     flat = []
     for no, s in rows:
-        cells = split(s)
+        cells = [c if c else "nan" for c in split(s)]
         if len(cells) != ncol:
             _fail(path, f"has {len(cells)} fields where the {'header' if names else 'first row'} has {ncol} (ragged rows)", line=no)
         flat.append(cells)
@@ -159,7 +159,7 @@ def read_text(path, time_column=None) -> Record:
     except ValueError:
         for no, s in rows:
             for j, c in enumerate(split(s), start=1):
-                if not is_number(c):
+                if c and not is_number(c):
                     _fail(path, f"non-numeric value {c!r} in column {names[j - 1]!r}", line=no, col=j)
         raise
     bad = ~np.isfinite(data) & ~np.isnan(data)
