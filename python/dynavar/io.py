@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import gzip
 import io
-import math
 import pathlib
 import re
 from dataclasses import dataclass, field
@@ -284,15 +283,14 @@ def read(path, *, time_column=None, topic=None) -> Record:
         _fail(path, "is a directory (a ROS 2 bag directory needs its metadata.yaml)")
     if path.stat().st_size == 0:
         _fail(path, "is empty")
-    head = path.open("rb").read(16)
-    suffix = "".join(path.suffixes[-2:]).lower()
+    with path.open("rb") as fh:
+        head = fh.read(16)
     if head.startswith(b"\x93NUMPY") or path.suffix.lower() == ".npy":
         return read_npy(path)
     if head.startswith(b"PAR1") or path.suffix.lower() in (".parquet", ".pq"):
         return read_parquet(path, time_column)
     if head.startswith(b"#ROSBAG") or path.suffix.lower() in (".bag", ".db3", ".mcap"):
         return read_bag(path, topic)
-    del suffix
     return read_text(path, time_column)
 
 
@@ -306,4 +304,3 @@ def write_csv(path, columns: dict, header=True):
 
 
 __all__ = ["Record", "FileFormatError", "read", "read_text", "read_npy", "read_parquet", "read_bag", "rate_from_times", "write_csv"]
-_ = math
