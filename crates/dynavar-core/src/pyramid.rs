@@ -146,9 +146,59 @@ fn tile(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u3
     };
     for j in 0..=top {
         let m = 1usize << j;
-        if next < small.len() && small[next].0 == j {
+        let wanted = next < small.len() && small[next].0 == j;
+        let cnt = if wanted {
             let n_pos = positions(k, m_samples, m);
-            let cnt = if n_pos > a { (n_pos - a).min(TILE) } else { 0 };
+            if n_pos > a { (n_pos - a).min(TILE) } else { 0 }
+        } else {
+            0
+        };
+        if k == Kind::Allan && j < top && m >= 8 {
+            // fused: the term S(q+m) - S(q) and the next level S(q) + S(q+m) read the same values
+            let upto = valid_s.saturating_sub(m).min(reach(j));
+            let mut acc = 0.0;
+            let mut c = 0;
+            while c < upto.max(cnt) {
+                let w = m.min(upto.max(cnt) - c);
+                let (head, tail) = s.split_at_mut(c + m);
+                let dst = &mut head[c..c + w];
+                let r1 = &tail[..w];
+                let both = cnt.saturating_sub(c).min(upto.saturating_sub(c)).min(w);
+                let mut lanes = [0.0f64; 8];
+                let full = both - both % 8;
+                let mut q = 0;
+                while q < full {
+                    for (l, lane) in lanes.iter_mut().enumerate() {
+                        let (x, y) = (dst[q + l], r1[q + l]);
+                        let d = y - x;
+                        *lane += d * d;
+                        dst[q + l] = x + y;
+                    }
+                    q += 8;
+                }
+                for q in full..both {
+                    let (x, y) = (dst[q], r1[q]);
+                    lanes[0] += (y - x) * (y - x);
+                    dst[q] = x + y;
+                }
+                // what is left of the block: terms only, or updates only
+                for q in both..cnt.saturating_sub(c).min(w) {
+                    lanes[1] += (r1[q] - dst[q]) * (r1[q] - dst[q]);
+                }
+                for q in both..upto.saturating_sub(c).min(w) {
+                    dst[q] += r1[q];
+                }
+                acc += ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5])) + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]));
+                c += w;
+            }
+            if wanted {
+                sums[next] = acc;
+                next += 1;
+            }
+            valid_s = upto;
+            continue;
+        }
+        if wanted {
             sums[next] = if cnt == 0 { 0.0 } else { match k {
                 Kind::Allan => {
                     let (s0, s1) = (&s[..cnt], &s[m..m + cnt]);
