@@ -46,19 +46,21 @@ struct TermPrefix {
 }
 
 impl TermPrefix {
-    #[inline]
-    fn q(&self, j: usize) -> Dd {
-        let base = if self.stride == 1 { self.off[j / CHUNK] } else { Dd::ZERO };
-        let mut v = base;
-        v.add_dd(Dd { hi: self.hi[j], lo: self.lo[j] });
-        v
-    }
-
-    /// Sum and count of the terms `a, a + stride, ...` (k of them).
+    /// Sum and count of the terms `a, a + stride, ...` (k of them):
+    /// `Q[b] - Q[a] = (off[b] - off[a]) + (hi[b] - hi[a]) + (lo[b] - lo[a])`, the high parts
+    /// subtracted error-free, the chunk offsets only when the ends lie in different chunks.
     #[inline]
     fn range(&self, a: usize, k: usize) -> SumN {
         let b = a + k * self.stride;
-        let s = self.q(b).sub(self.q(a)).value();
+        let (d, e) = two_sum(self.hi[b], -self.hi[a]);
+        let mut s = d + (e + (self.lo[b] - self.lo[a]));
+        if self.stride == 1 && a / CHUNK != b / CHUNK {
+            let off = self.off[b / CHUNK].sub(self.off[a / CHUNK]);
+            let mut v = off;
+            v.add(d);
+            v.add(e + (self.lo[b] - self.lo[a]));
+            s = v.value();
+        }
         let n = match &self.cnt {
             Some(c) => (c[b] - c[a]) as u64,
             None => k as u64,
