@@ -314,53 +314,38 @@ fn large_level(y: &[f64], mean: f64, k: Kind, m: usize, pd: &[Dd], pf: &[Dd]) ->
             let cnt = start.map(|st| if st < n_pos { (n_pos - st).min(QB) } else { 0 });
             let z = |i: usize| y[i] - mean;
             let mut acc = [0.0f64; 4];
-            match k {
-                Kind::Allan => {
-                    let mut h = [0.0f64; 4];
-                    let mut l = [0.0f64; 4];
-                    for c in 0..4 {
-                        if cnt[c] > 0 {
-                            let d0 = s_at(start[c] + m).sub(s_at(start[c]));
-                            h[c] = d0.hi;
-                            l[c] = d0.lo;
-                        }
+            // one running term per quarter: started from block sums, advanced by an exact increment
+            let single = |start_at: &dyn Fn(usize) -> Dd, inc: &dyn Fn(usize) -> (f64, f64)| -> [f64; 4] {
+                let mut acc = [0.0f64; 4];
+                let mut h = [0.0f64; 4];
+                let mut l = [0.0f64; 4];
+                for c in 0..4 {
+                    if cnt[c] > 0 {
+                        let d0 = start_at(start[c]);
+                        h[c] = d0.hi;
+                        l[c] = d0.lo;
                     }
-                    for q in 0..QB {
-                        for c in 0..4 {
-                            if q < cnt[c] {
-                                let i = start[c] + q;
-                                let d = h[c] + l[c];
-                                acc[c] += d * d;
-                                if q + 1 < cnt[c] {
-                                    run_add(&mut h[c], &mut l[c], (z(i + 2 * m) - 2.0 * z(i + m)) + z(i), 0.0);
-                                }
+                }
+                for q in 0..QB {
+                    for c in 0..4 {
+                        if q < cnt[c] {
+                            let d = h[c] + l[c];
+                            acc[c] += d * d;
+                            if q + 1 < cnt[c] {
+                                let (x, xe) = inc(start[c] + q);
+                                run_add(&mut h[c], &mut l[c], x, xe);
                             }
                         }
                     }
                 }
+                acc
+            };
+            match k {
+                Kind::Allan => {
+                    acc = single(&|a0| s_at(a0 + m).sub(s_at(a0)), &|i| ((z(i + 2 * m) - 2.0 * z(i + m)) + z(i), 0.0));
+                }
                 Kind::Hadamard => {
-                    let mut h = [0.0f64; 4];
-                    let mut l = [0.0f64; 4];
-                    for c in 0..4 {
-                        if cnt[c] > 0 {
-                            let d0 = d3_at(start[c]);
-                            h[c] = d0.hi;
-                            l[c] = d0.lo;
-                        }
-                    }
-                    for q in 0..QB {
-                        for c in 0..4 {
-                            if q < cnt[c] {
-                                let i = start[c] + q;
-                                let d = h[c] + l[c];
-                                acc[c] += d * d;
-                                if q + 1 < cnt[c] {
-                                    let (x, xe) = inc3(z(i), z(i + m), z(i + 2 * m), z(i + 3 * m));
-                                    run_add(&mut h[c], &mut l[c], x, xe);
-                                }
-                            }
-                        }
-                    }
+                    acc = single(&d3_at, &|i| inc3(z(i), z(i + m), z(i + 2 * m), z(i + 3 * m)));
                 }
                 Kind::Modified => {
                     let (mut vh, mut vl, mut uh, mut ul) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);

@@ -136,6 +136,22 @@ fn schedule_out<'py>(py: Python<'py>, s: Schedule) -> (I64Array<'py>, I64Array<'
     (start.into_pyarray(py), len.into_pyarray(py), s.kurtosis.into_pyarray(py))
 }
 
+/// Runs a schedule builder on the kurtosis input of `data`.
+fn schedule_call<'py>(
+    py: Python<'py>,
+    data: &PyReadonlyArray1<'py, f64>,
+    data_type: &str,
+    build: impl FnOnce(&[f64], usize) -> Result<Schedule, CoreError> + Send,
+) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
+    let x = data.as_slice()?;
+    let s = run(py, || {
+        let dt = DataType::parse(data_type)?;
+        let (r, lag) = kurtosis_input(x, dt);
+        build(&r, lag)
+    })?;
+    Ok(schedule_out(py, s))
+}
+
 /// schedule_fixed(data, data_type, window, hop) -> (start, length, kurtosis)
 #[pyfunction]
 fn schedule_fixed<'py>(
@@ -145,13 +161,7 @@ fn schedule_fixed<'py>(
     window: usize,
     hop: usize,
 ) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
-    let x = data.as_slice()?;
-    let s = run(py, || {
-        let dt = DataType::parse(data_type)?;
-        let (r, lag) = kurtosis_input(x, dt);
-        fixed(&r, lag, window, hop)
-    })?;
-    Ok(schedule_out(py, s))
+    schedule_call(py, &data, data_type, |r, lag| fixed(r, lag, window, hop))
 }
 
 /// schedule_adaptive(data, data_type, min_window, max_window, window_step, threshold,
@@ -169,14 +179,8 @@ fn schedule_adaptive<'py>(
     initial_window: usize,
     hop: usize,
 ) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
-    let x = data.as_slice()?;
-    let s = run(py, || {
-        let dt = DataType::parse(data_type)?;
-        let (r, lag) = kurtosis_input(x, dt);
-        let p = Adaptive { min_window, max_window, window_step, threshold, initial_window, hop };
-        adaptive(&r, lag, &p)
-    })?;
-    Ok(schedule_out(py, s))
+    let p = Adaptive { min_window, max_window, window_step, threshold, initial_window, hop };
+    schedule_call(py, &data, data_type, move |r, lag| adaptive(r, lag, &p))
 }
 
 /// auto_threshold(data, data_type, max_window, span=None) -> float
