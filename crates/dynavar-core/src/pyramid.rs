@@ -270,6 +270,35 @@ fn inc3(z0: f64, z1: f64, z2: f64, z3: f64) -> (f64, f64) {
     (s, ea + 3.0 * eb + eb3 + es)
 }
 
+/// One running term per quarter of a tile: started from block sums by `start_at`, advanced by
+/// the exact increment `inc(i)`; returns the four sums of squares.
+#[inline(always)]
+fn single(start: &[usize; 4], cnt: &[usize; 4], start_at: impl Fn(usize) -> Dd, inc: impl Fn(usize) -> (f64, f64)) -> [f64; 4] {
+    let mut acc = [0.0f64; 4];
+    let mut h = [0.0f64; 4];
+    let mut l = [0.0f64; 4];
+    for c in 0..4 {
+        if cnt[c] > 0 {
+            let d0 = start_at(start[c]);
+            h[c] = d0.hi;
+            l[c] = d0.lo;
+        }
+    }
+    for q in 0..QB {
+        for c in 0..4 {
+            if q < cnt[c] {
+                let d = h[c] + l[c];
+                acc[c] += d * d;
+                if q + 1 < cnt[c] {
+                    let (x, xe) = inc(start[c] + q);
+                    run_add(&mut h[c], &mut l[c], x, xe);
+                }
+            }
+        }
+    }
+    acc
+}
+
 /// Numerator at a large factor `m` (a multiple of the quarter block QB) by sliding a running
 /// term along each tile: four quarters at once, each started from the exact block sums, so four
 /// independent dependency chains share the loop.
@@ -314,38 +343,12 @@ fn large_level(y: &[f64], mean: f64, k: Kind, m: usize, pd: &[Dd], pf: &[Dd]) ->
             let cnt = start.map(|st| if st < n_pos { (n_pos - st).min(QB) } else { 0 });
             let z = |i: usize| y[i] - mean;
             let mut acc = [0.0f64; 4];
-            // one running term per quarter: started from block sums, advanced by an exact increment
-            let single = |start_at: &dyn Fn(usize) -> Dd, inc: &dyn Fn(usize) -> (f64, f64)| -> [f64; 4] {
-                let mut acc = [0.0f64; 4];
-                let mut h = [0.0f64; 4];
-                let mut l = [0.0f64; 4];
-                for c in 0..4 {
-                    if cnt[c] > 0 {
-                        let d0 = start_at(start[c]);
-                        h[c] = d0.hi;
-                        l[c] = d0.lo;
-                    }
-                }
-                for q in 0..QB {
-                    for c in 0..4 {
-                        if q < cnt[c] {
-                            let d = h[c] + l[c];
-                            acc[c] += d * d;
-                            if q + 1 < cnt[c] {
-                                let (x, xe) = inc(start[c] + q);
-                                run_add(&mut h[c], &mut l[c], x, xe);
-                            }
-                        }
-                    }
-                }
-                acc
-            };
             match k {
                 Kind::Allan => {
-                    acc = single(&|a0| s_at(a0 + m).sub(s_at(a0)), &|i| ((z(i + 2 * m) - 2.0 * z(i + m)) + z(i), 0.0));
+                    acc = single(&start, &cnt, |a0| s_at(a0 + m).sub(s_at(a0)), |i| ((z(i + 2 * m) - 2.0 * z(i + m)) + z(i), 0.0));
                 }
                 Kind::Hadamard => {
-                    acc = single(&d3_at, &|i| inc3(z(i), z(i + m), z(i + 2 * m), z(i + 3 * m)));
+                    acc = single(&start, &cnt, d3_at, |i| inc3(z(i), z(i + m), z(i + 2 * m), z(i + 3 * m)));
                 }
                 Kind::Modified => {
                     let (mut vh, mut vl, mut uh, mut ul) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
