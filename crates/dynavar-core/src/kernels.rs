@@ -382,16 +382,33 @@ fn reflected_body(h: &[f64], l: &[f64], off: usize, n: usize, m: usize) -> f64 {
     let k = m - 1;
     let one_end = |x0h: f64, x0l: f64, a0: usize, b0: usize| -> f64 {
         // a: x_i (k points), b: the plain partner (x_{i+m} on the left, x_{i-m} on the right);
-        // the mirrored point is a read backwards
+        // the mirrored point x_r, r = k-1-j, is read as reversed chunks from the end of a
         let (ah, al) = (&h[a0..a0 + k], &l[a0..a0 + k]);
         let (bh, bl) = (&h[b0..b0 + k], &l[b0..b0 + k]);
         let (x2h, x2l) = (2.0 * x0h, 2.0 * x0l);
-        lanes_sum_sq(k, |j| {
+        let full = k - k % 8;
+        let mut acc = [0.0f64; 8];
+        let term = |rh: f64, rl: f64, jh: f64, jl: f64, ph: f64, pl: f64| (((x2h - rh) - 2.0 * jh) + ph) + (((x2l - rl) - 2.0 * jl) + pl);
+        for (((((rc, rlc), jc), jlc), pc), plc) in ah
+            .rchunks_exact(8)
+            .zip(al.rchunks_exact(8))
+            .zip(ah[..full].chunks_exact(8))
+            .zip(al[..full].chunks_exact(8))
+            .zip(bh[..full].chunks_exact(8))
+            .zip(bl[..full].chunks_exact(8))
+        {
+            for q in 0..8 {
+                let t = term(rc[7 - q], rlc[7 - q], jc[q], jlc[q], pc[q], plc[q]);
+                acc[q] += t * t;
+            }
+        }
+        let mut tail = 0.0;
+        for j in full..k {
             let r = k - 1 - j;
-            let th = ((x2h - ah[r]) - 2.0 * ah[j]) + bh[j];
-            let tl = ((x2l - al[r]) - 2.0 * al[j]) + bl[j];
-            th + tl
-        })
+            let t = term(ah[r], al[r], ah[j], al[j], bh[j], bl[j]);
+            tail += t * t;
+        }
+        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
     };
     let left = one_end(h[off], l[off], off + 1, off + m + 1);
     let right = one_end(h[off + n - 1], l[off + n - 1], off + n - m, off + n - 2 * m);
