@@ -284,3 +284,19 @@ def test_dead_axis_is_skipped_and_empty_cells_are_missing(tmp_path, capsys):
     # every term at m = 2048 contains sample 2000, so that tau is gone; the others differ
     assert len(gap.devs) == len(full.devs) - 1
     assert not np.allclose(gap.devs, full.devs[: len(gap.devs)], rtol=1e-9)
+
+
+def test_angle_input(tmp_path, gyro3, capsys):
+    """Integrated angle (deg) analysed with --data-type angle gives the rate analysis' numbers."""
+    rate_data = gyro3["gx_dps"]
+    angle = np.concatenate([[0.0], np.cumsum(rate_data) / RATE])
+    np.save(tmp_path / "angle.npy", angle)
+    np.save(tmp_path / "rate.npy", rate_data)
+    for name, dt in (("angle", "angle"), ("rate", "rate")):
+        code = main(["analyze", str(tmp_path / f"{name}.npy"), "--rate", str(RATE), "--data-type", dt, "--units", "deg/s",
+                     "--method", "static", "--out", str(tmp_path / name), "--quiet"])
+        assert code == 0, capsys.readouterr().err
+    a = json.loads((tmp_path / "angle" / "summary.json").read_text())["axes"]["col1"]["static"]
+    r = json.loads((tmp_path / "rate" / "summary.json").read_text())["axes"]["col1"]["static"]
+    np.testing.assert_allclose(a["devs"], r["devs"], rtol=1e-9)
+    assert a["coefficients"]["N"]["value"] == pytest.approx(r["coefficients"]["N"]["value"], rel=1e-6)
