@@ -4,7 +4,6 @@ import json
 import re
 import os
 import pathlib
-import shutil
 import time
 
 import numpy as np

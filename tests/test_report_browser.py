@@ -1,7 +1,6 @@
 """The report in a real browser: headless Chromium renders the interactive plotly surface with
 no console errors and a non-blank page (Debian's chromium; .ci/run installs it when missing)."""
 
-import pathlib
 import shutil
 import subprocess
 

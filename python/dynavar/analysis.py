@@ -11,7 +11,7 @@ import pathlib
 import shutil
 import tempfile
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from .confidence import confidence
 from .dynamic import davar, kdtvar
 from .errors import InvalidArgumentError
 from .noise import fit_noise
-from .static import oadev, totdev
+from .static import oadev
 from .units import TERMS
 
 UNIT_SUFFIXES = {"_dps": "deg/s", "_degs": "deg/s", "_deg_s": "deg/s", "_dph": "deg/h", "_degh": "deg/h",
@@ -61,7 +61,6 @@ class AxisResult:
     dynamic: object = None
     dfit: object = None
     verdict: str = ""
-    notes: list = field(default_factory=list)
 
 
 def default_windows(n: int):

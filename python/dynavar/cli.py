@@ -7,7 +7,6 @@ Exit status 0 on success; 2 on bad input, with one line on stderr that says what
 from __future__ import annotations
 
 import argparse
-import math
 import pathlib
 import sys
 import time

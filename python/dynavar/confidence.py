@@ -22,8 +22,6 @@ from scipy.stats import chi2
 from . import _core
 from .errors import InvalidArgumentError
 
-NOISE_NAMES = {2: "white PM", 1: "flicker PM", 0: "white FM", -1: "flicker FM", -2: "random-walk FM"}
-
 # Greenhall & Riley (2003), Table 1: modified variances (F = 1), rows alpha = 2..-4, columns d = 1..3.
 _TABLE1 = {
     2: ((2 / 3, 1 / 3), (7 / 9, 1 / 2), (22 / 25, 2 / 3)),

@@ -75,11 +75,9 @@ def run(out_dir: str | None = None, seed: int = 1, log=print) -> pathlib.Path:
         save(plots.surface3d(fcases["DAVAR-1201"]["result"], "deg/h", "Fig. 10: DAVAR-1201 of the FOG start-up record"), "fig10_fog_davar.png", "Fig. 10")
         save(plots.window(fkd["result"], "Fig. 11: kurtosis and window length (FOG)"), "fig11_fog_window.png", "Fig. 11")
         save(plots.coefficients(fkd["result"], fkd["fit"], "Fig. 12: noise coefficients over time (K-DTVAR)"), "fig12_fog_coefficients.png", "Fig. 12")
-        settle = fsim.meta["stationary_from"]
-        stat = {n: c for n, c in fcases.items()}
         plt = plots._plt()
         fig, ax = plt.subplots(figsize=(8, 3.6))
-        for i, (n, c) in enumerate(stat.items()):
+        for i, (n, c) in enumerate(fcases.items()):
             r = c["result"]
             m = c["stationary"]
             ax.plot(((r.start + r.length / 2) / r.rate)[m], np.asarray(c["fit"].B)[m], lw=1, color=f"C{i}", label=n)
@@ -95,7 +93,7 @@ def run(out_dir: str | None = None, seed: int = 1, log=print) -> pathlib.Path:
             f"<tr><td class='l'>{html.escape(n)}</td><td>{_fmt(c['up'])}</td><td>{_fmt(c['down'])}</td>"
             + "".join(f"<td>{_fmt(c['errors'][t])}</td>" for t in paper.ERROR_TAUS) + "</tr>"
             for n, c in cases.items())
-        rows2 = f"<tr><td class='l'>truth</td>" + "".join(f"<td>{_fmt(ftruth[k])}</td>" for k in "QNBKR") + "</tr>" + "".join(
+        rows2 = "<tr><td class='l'>truth</td>" + "".join(f"<td>{_fmt(ftruth[k])}</td>" for k in "QNBKR") + "</tr>" + "".join(
             f"<tr><td class='l'>{html.escape(n)}</td>" + "".join(
                 f"<td>{_fmt(c['coeffs'][k])} ({100 * (c['coeffs'][k] / ftruth[k] - 1):+.0f} %)</td>" for k in "QNBKR") + "</tr>"
             for n, c in fcases.items())

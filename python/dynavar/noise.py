@@ -145,7 +145,6 @@ def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: flo
         c, act, inv, chi2 = _irls(A, y, valid, r2, eps, passes)
     sd = np.sqrt(np.clip(np.einsum("ekk->ek", inv), 0, None))
     sd[~act] = np.nan
-    fit_curves.last_eps = eps
     return c, sd, act
 
 

@@ -84,7 +84,7 @@ def window(r, title: str = ""):
     return fig
 
 
-def coefficients(r, fit, title: str = "", truth: dict | None = None):
+def coefficients(r, fit, title: str = ""):
     """Each fitted IEEE-952 coefficient over time with its one-sigma band (Figs. 12, 13)."""
     plt = _plt()
     terms = fit.terms
@@ -96,12 +96,6 @@ def coefficients(r, fit, title: str = "", truth: dict | None = None):
         ax.plot(t, v, lw=1, color="C0", label="fit per window")
         ok = np.isfinite(s)
         ax.fill_between(t, np.where(ok, v - s, np.nan), np.where(ok, v + s, np.nan), color="C0", alpha=0.25, lw=0, label="+-1 sigma")
-        if truth and k in truth:
-            tv = np.asarray(truth[k], dtype=float)
-            if tv.ndim == 0:
-                ax.axhline(float(tv), color="C3", ls="--", lw=1, label="truth")
-            else:
-                ax.plot(np.arange(len(tv)) / r.rate * (t[-1] / r.epochs[-1] if r.epochs[-1] else 1), tv, color="C3", ls="--", lw=1, label="truth")
         # robust limits: a few windows with a barely determined term must not flatten the rest
         lo_b = np.nanpercentile(np.where(ok, v - s, v), 2) if np.isfinite(v).any() else 0.0
         hi_b = np.nanpercentile(np.where(ok, v + s, v), 98) if np.isfinite(v).any() else 1.0

@@ -67,11 +67,6 @@ impl<'a> Points<'a> {
         )
     }
 
-    #[inline(always)]
-    pub fn point(&self, p: usize) -> Dd {
-        Dd { hi: self.hi[p], lo: self.lo[p] }
-    }
-
     pub fn len(&self) -> usize {
         self.hi.len()
     }

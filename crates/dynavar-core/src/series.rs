@@ -290,11 +290,6 @@ impl Series {
         Dd { hi: self.hi[p], lo: self.lo[p] }
     }
 
-    /// Record length T in seconds: `M tau0` for rate data, `(N-1) tau0` for angle data.
-    pub fn record_seconds(&self) -> f64 {
-        (self.len().saturating_sub(1)) as f64 * self.tau0
-    }
-
     /// Prefix sums of the angle points, `P[k] = x_0 + ... + x_{k-1}` (N+1 values), in
     /// double-double. The sum over `m` consecutive points is then `P[j+m] - P[j]`, which turns the
     /// modified variance's inner sum into a third difference of `P`.
@@ -314,20 +309,6 @@ impl Series {
         }
         split_on_grid(&mut ph, &mut pl);
         (ph, pl)
-    }
-
-    /// Rate samples of the input (for angle input: first differences divided by tau0), with NaN
-    /// where a sample is missing. Used by kurtosis and noise identification.
-    pub fn rate_at(&self, k: usize) -> f64 {
-        // rate between points k and k+1, in rate x samples per sample = rate units (minus mean)
-        if !self.gaps.span_ok(k, k + 1) {
-            return f64::NAN;
-        }
-        let d = self.point(k + 1).sub(self.point(k)).value();
-        match self.data_type {
-            DataType::Rate => d,
-            DataType::Angle => d / self.tau0,
-        }
     }
 }
 
