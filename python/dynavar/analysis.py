@@ -93,7 +93,7 @@ def analyze_axis(name, y, rate, opts: Options, progress=None) -> AxisResult:
     dt = "freq" if opts.data_type in ("rate", "freq") else "phase"
     static = oadev(y, rate=rate, data_type=dt, taus="octave")
     ci = confidence(static)
-    fit = fit_noise(static, units=units, terms=TERMS)
+    fit = fit_noise(static, units=units, terms=TERMS, alpha=ci.alpha)  # the classes the intervals used
     res = AxisResult(name, units, y, static, ci, fit)
     if opts.method == "static":
         res.verdict = _verdict(None, None, TERMS)

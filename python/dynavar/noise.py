@@ -224,7 +224,7 @@ def _slopes(taus, devs, terms):
     return out
 
 
-def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method="wnnls") -> NoiseFit:
+def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method="wnnls", alpha=None) -> NoiseFit:
     """Fit the IEEE-952 coefficients to a deviation curve.
 
     Parameters
@@ -243,6 +243,9 @@ def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method=
         Which terms to fit.
     method : {"wnnls", "slopes"}, default "wnnls"
         Weighted non-negative least squares, or the textbook read-off of the asymptotes.
+    alpha : array_like of int, optional
+        Noise class per tau for the EDF of a result (e.g. ``dynavar.confidence(res).alpha``, to
+        avoid identifying it twice); identified from the data when omitted.
 
     Returns
     -------
@@ -266,7 +269,8 @@ def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method=
         taus, d = res.taus, res.devs
         if res.estimator in ("mdev", "tdev"):
             raise InvalidArgumentError(f"the IEEE-952 model is for the Allan variance; fit a result of oadev, adev or totdev, not {res.estimator}")
-        alpha = res.alpha if res.alpha is not None else identify_noise(res)
+        if alpha is None:
+            alpha = res.alpha if res.alpha is not None else identify_noise(res)
         e = edf_of(res, alpha)
     else:
         if devs is None:
