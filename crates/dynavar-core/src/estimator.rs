@@ -233,17 +233,12 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
         let n = data.len() + 1;
         let max_m = est.max_m(n);
         let ms = spec.factors(tau0, max_m);
-        if max_m > 0 && crate::pyramid::applicable(est, &ms) && crate::series::scan(data)? == 0 {
-            let mean = crate::series::finite_mean(data);
+        let found = if max_m > 0 && crate::pyramid::applicable(est, &ms) { Some(crate::series::scan_mean(data)?) } else { None };
+        if let Some(crate::series::Scan { nan: 0, mean }) = found {
             let sums = crate::pyramid::sums(data, mean, est, &ms);
             let sums: Vec<SumN> = if est == Estimator::Totdev {
-                sums.into_par_iter()
-                    .zip(ms.par_iter())
-                    .map(|(s, &m)| {
-                        let r = crate::pyramid::total_edges(data, mean, m);
-                        SumN { sum: s.sum + r.sum, n: s.n + r.n }
-                    })
-                    .collect()
+                let edges = crate::pyramid::total_edges_all(data, mean, &ms);
+                sums.into_iter().zip(edges).map(|(s, r)| SumN { sum: s.sum + r.sum, n: s.n + r.n }).collect()
             } else {
                 sums
             };

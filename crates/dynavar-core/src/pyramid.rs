@@ -24,11 +24,11 @@
 
 use crate::dd::{two_sum, Dd};
 use crate::estimator::Estimator;
-use crate::kernels::{lanes_sum_sq, SumN};
+use crate::kernels::SumN;
 use rayon::prelude::*;
 
 const SMALL_LOG: u32 = 14;
-const TILE: usize = 1 << 15;
+const TILE: usize = 1 << 17;
 const HALO: usize = 1 << 16;
 
 /// Whether the pyramid can evaluate `est` at `ms` on data without gaps.
@@ -68,53 +68,102 @@ fn positions(k: Kind, m_samples: usize, m: usize) -> usize {
 struct TileOut {
     sums: Vec<f64>,
     /// sums and first moments (about each quarter's start) of the tile's four quarters
-    blocks: [Dd; 4],
-    moments: [Dd; 4],
+    blocks: [Dd; BLOCKS],
+    moments: [Dd; BLOCKS],
 }
 
 /// Quarter of a tile: the granularity of the block sums that start the sliding loops.
-const QB: usize = TILE / 4;
+const BLOCKS: usize = 8;
+const QB: usize = TILE / BLOCKS;
 
-/// Sum and first moment `sum_q q z_q` of a block, error-free: the moment as
-/// `sum_{k=1}^{B-1} (D - C(k))` with the running prefix C, so no product is rounded.
+/// Sum and first moment `sum_q q z_q` of a block, error-free up to the final double-double
+/// rounding: eight interleaved TwoSum chains; each product `q z_q` is split exactly (Dekker: `z`
+/// into two 26-bit halves, `q < 2^27`), so no product is rounded.
+#[inline(always)]
 fn block_stats(z: &[f64], want_moment: bool) -> (Dd, Dd) {
-    let (mut bh, mut bl) = (0.0f64, 0.0f64);
-    for &v in z {
-        run_add(&mut bh, &mut bl, v, 0.0);
+    if want_moment {
+        block_stats_lanes::<true>(z)
+    } else {
+        block_stats_lanes::<false>(z)
     }
-    let block = Dd::new(bh, bl);
-    if !want_moment || z.is_empty() {
-        return (block, Dd::ZERO);
-    }
-    let (mut ch, mut cl) = (0.0f64, 0.0f64);
-    let (mut sh, mut sl) = (0.0f64, 0.0f64);
-    for &v in &z[..z.len() - 1] {
-        run_add(&mut ch, &mut cl, v, 0.0);
-        run_add(&mut sh, &mut sl, ch, cl);
-    }
-    let k = (z.len() - 1) as f64; // a small integer: k * (26-bit half) is exact
-    let split = 134217729.0 * block.hi;
-    let b_hi = split - (split - block.hi);
-    let b_lo = block.hi - b_hi;
-    let mut m = Dd::ZERO;
-    m.add(k * b_hi);
-    m.add(k * b_lo);
-    m.add(k * block.lo);
-    m.add(-sh);
-    m.add(-sl);
-    (block, m)
 }
 
+#[inline(always)]
+fn block_stats_lanes<const MOMENT: bool>(z: &[f64]) -> (Dd, Dd) {
+    const L: usize = 8;
+    let (mut sh, mut sl, mut mh, mut ml) = ([0.0f64; L], [0.0f64; L], [0.0f64; L], [0.0f64; L]);
+    let full = z.len() - z.len() % L;
+    let mut add = |l: usize, q: usize, v: f64| {
+        let (s, e) = two_sum(sh[l], v);
+        sh[l] = s;
+        sl[l] += e;
+        if MOMENT {
+            let q = q as f64;
+            let split = 134217729.0 * v;
+            let vh = split - (split - v);
+            let vl = v - vh;
+            let (s, e) = two_sum(mh[l], q * vh);
+            mh[l] = s;
+            ml[l] += e + q * vl;
+        }
+    };
+    let mut i = 0;
+    while i < full {
+        for l in 0..L {
+            add(l, i + l, z[i + l]);
+        }
+        i += L;
+    }
+    for (q, &v) in z.iter().enumerate().skip(full) {
+        add(0, q, v);
+    }
+    let (mut block, mut moment) = (Dd::ZERO, Dd::ZERO);
+    for l in 0..L {
+        block.add(sh[l]);
+        block.add(sl[l]);
+        moment.add(mh[l]);
+        moment.add(ml[l]);
+    }
+    (block, moment)
+}
+
+/// Defines `$name` as `$body` compiled for AVX2 when the CPU has it (chosen at run time), else
+/// for the baseline target: same arithmetic, wider registers. `$body` must be
+/// `#[inline(always)]` so that it is compiled inside the wide function.
+macro_rules! wide_fn {
+    ($name:ident = $body:ident ($($arg:ident : $ty:ty),*) -> $ret:ty) => {
+        #[allow(clippy::too_many_arguments)]
+        fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    #[target_feature(enable = "avx2")]
+                    #[allow(clippy::too_many_arguments)]
+                    unsafe fn wide($($arg: $ty),*) -> $ret {
+                        $body($($arg),*)
+                    }
+                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            $body($($arg),*)
+        }
+    };
+}
+
+wide_fn!(tile = tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut);
+
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn tile(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut {
+fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut {
     let m_samples = y.len();
     let len = (TILE + HALO).min(m_samples - a);
     s.clear();
     s.extend(y[a..a + len].iter().map(|v| v - mean));
     let own = TILE.min(m_samples - a);
-    let mut blocks = [Dd::ZERO; 4];
-    let mut moments = [Dd::ZERO; 4];
-    for qi in 0..4 {
+    let mut blocks = [Dd::ZERO; BLOCKS];
+    let mut moments = [Dd::ZERO; BLOCKS];
+    for qi in 0..BLOCKS {
         let lo = (qi * QB).min(own);
         let hi = ((qi + 1) * QB).min(own);
         let (b, mo) = block_stats(&s[lo..hi], want_moment);
@@ -153,163 +202,273 @@ fn tile(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u3
         } else {
             0
         };
-        if k == Kind::Allan && j < top && m >= 8 {
-            // fused: the term S(q+m) - S(q) and the next level S(q) + S(q+m) read the same values
-            let upto = valid_s.saturating_sub(m).min(reach(j));
-            let mut acc = 0.0;
-            let mut c = 0;
-            while c < upto.max(cnt) {
-                let w = m.min(upto.max(cnt) - c);
-                let (head, tail) = s.split_at_mut(c + m);
-                let dst = &mut head[c..c + w];
-                let r1 = &tail[..w];
-                let both = cnt.saturating_sub(c).min(upto.saturating_sub(c)).min(w);
-                let mut lanes = [0.0f64; 8];
-                let full = both - both % 8;
-                let mut q = 0;
-                while q < full {
-                    for (l, lane) in lanes.iter_mut().enumerate() {
-                        let (x, y) = (dst[q + l], r1[q + l]);
-                        let d = y - x;
-                        *lane += d * d;
-                        dst[q + l] = x + y;
-                    }
-                    q += 8;
-                }
-                for q in full..both {
-                    let (x, y) = (dst[q], r1[q]);
-                    lanes[0] += (y - x) * (y - x);
-                    dst[q] = x + y;
-                }
-                // what is left of the block: terms only, or updates only
-                for q in both..cnt.saturating_sub(c).min(w) {
-                    lanes[1] += (r1[q] - dst[q]) * (r1[q] - dst[q]);
-                }
-                for q in both..upto.saturating_sub(c).min(w) {
-                    dst[q] += r1[q];
-                }
-                acc += ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5])) + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]));
-                c += w;
+        // the next level is only needed below the top; it is built in place while the terms
+        // read the same values
+        let upto = |valid: usize, reads: usize| if j < top { valid.saturating_sub(reads * m).min(reach(j)) } else { 0 };
+        let sum = match k {
+            Kind::Allan => {
+                let u = upto(valid_s, 1);
+                valid_s = u;
+                level::<0>(s, m, cnt, u)
             }
-            if wanted {
-                sums[next] = acc;
-                next += 1;
+            Kind::Hadamard => {
+                let u = upto(valid_s, 1);
+                let r = level::<1>(s, m, cnt, u);
+                valid_s = u;
+                r
             }
-            valid_s = upto;
-            continue;
-        }
+            Kind::Modified => {
+                let u = upto(valid_t, 2);
+                valid_t = u;
+                level::<2>(t, m, cnt, u)
+            }
+        };
         if wanted {
-            sums[next] = if cnt == 0 { 0.0 } else { match k {
-                Kind::Allan => {
-                    let (s0, s1) = (&s[..cnt], &s[m..m + cnt]);
-                    lanes_sum_sq(cnt, |q| s1[q] - s0[q])
-                }
-                Kind::Hadamard => {
-                    let (s0, s1, s2) = (&s[..cnt], &s[m..m + cnt], &s[2 * m..2 * m + cnt]);
-                    lanes_sum_sq(cnt, |q| (s2[q] - 2.0 * s1[q]) + s0[q])
-                }
-                Kind::Modified => {
-                    let (t0, t1) = (&t[..cnt], &t[m..m + cnt]);
-                    lanes_sum_sq(cnt, |q| t1[q] - t0[q])
-                }
-            } };
+            sums[next] = sum;
             next += 1;
-        }
-        if j == top {
-            break;
-        }
-        // next level in place (reads ahead, so ascending order is safe)
-        let need = reach(j);
-        if k == Kind::Modified {
-            let upto = valid_t.saturating_sub(2 * m).min(need);
-            // blocks of m: the values read (q + m, q + 2m) are not yet overwritten
-            let mut c = 0;
-            while c < upto {
-                let w = m.min(upto - c);
-                let (head, tail) = t.split_at_mut(c + m);
-                let dst = &mut head[c..c + w];
-                let (r1, r2) = (&tail[..w], &tail[m..m + w]);
-                for q in 0..w {
-                    dst[q] = (dst[q] + 2.0 * r1[q]) + r2[q];
-                }
-                c += w;
-            }
-            valid_t = upto;
-        } else {
-            let upto = valid_s.saturating_sub(m).min(need);
-            let mut c = 0;
-            while c < upto {
-                let w = m.min(upto - c);
-                let (head, tail) = s.split_at_mut(c + m);
-                for (d, r) in head[c..c + w].iter_mut().zip(&tail[..w]) {
-                    *d += *r;
-                }
-                c += w;
-            }
-            valid_s = upto;
         }
     }
     TileOut { sums, blocks, moments }
 }
 
-/// Exact-ish running addition of `x` (double-double, lo not renormalised).
+/// One pyramid level in place, for `q` ascending: the squared terms at factor `m` for
+/// `q < cnt` and the next level for `q < upto`, from the same loads. `KIND` 0: Allan, term
+/// `b[q+m] - b[q]`, next `b[q] + b[q+m]`; 1: Hadamard, term `b[q+2m] - 2 b[q+m] + b[q]`, next as
+/// Allan; 2: modified (triangle sums), term `b[q+m] - b[q]`, next `b[q] + 2 b[q+m] + b[q+2m]`.
+/// Every value is read before the block of 16 that contains it is written, and later blocks
+/// only read ahead, so the in-place update is exact for any `m >= 1`.
 #[inline(always)]
-fn run_add(h: &mut f64, l: &mut f64, x: f64, xe: f64) {
-    let (s, e) = two_sum(*h, x);
-    *h = s;
-    *l += e + xe;
-}
-
-/// `z_{i+3m} - 3 z_{i+2m} + 3 z_{i+m} - z_i` exactly, as (value, error).
-#[inline(always)]
-fn inc3(z0: f64, z1: f64, z2: f64, z3: f64) -> (f64, f64) {
-    let (a, ea) = two_sum(z3, -z0);
-    let (b, eb) = two_sum(z1, -z2);
-    let (b3, eb3) = two_sum(2.0 * b, b);
-    let (s, es) = two_sum(a, b3);
-    (s, ea + 3.0 * eb + eb3 + es)
-}
-
-/// One running term per quarter of a tile: started from block sums by `start_at`, advanced by
-/// the exact increment `inc(i)`; returns the four sums of squares.
-#[inline(always)]
-fn single(start: &[usize; 4], cnt: &[usize; 4], start_at: impl Fn(usize) -> Dd, inc: impl Fn(usize) -> (f64, f64)) -> [f64; 4] {
-    let mut acc = [0.0f64; 4];
-    let mut h = [0.0f64; 4];
-    let mut l = [0.0f64; 4];
-    for c in 0..4 {
-        if cnt[c] > 0 {
-            let d0 = start_at(start[c]);
-            h[c] = d0.hi;
-            l[c] = d0.lo;
+fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f64 {
+    const W: usize = 16;
+    let term = |x0: f64, x1: f64, x2: f64| if KIND == 1 { (x2 - 2.0 * x1) + x0 } else { x1 - x0 };
+    let next = |x0: f64, x1: f64, x2: f64| if KIND == 2 { (x0 + 2.0 * x1) + x2 } else { x0 + x1 };
+    let reads = if KIND == 0 { 1 } else { 2 };
+    let both = cnt.min(upto);
+    let mut acc = [0.0f64; W];
+    let mut q = 0;
+    while q + W <= both {
+        let x0: [f64; W] = b[q..q + W].try_into().expect("block");
+        let x1: [f64; W] = b[q + m..q + m + W].try_into().expect("block");
+        let x2: [f64; W] = if reads == 2 { b[q + 2 * m..q + 2 * m + W].try_into().expect("block") } else { x1 };
+        let mut o = [0.0f64; W];
+        for l in 0..W {
+            let d = term(x0[l], x1[l], x2[l]);
+            acc[l] += d * d;
+            o[l] = next(x0[l], x1[l], x2[l]);
+        }
+        b[q..q + W].copy_from_slice(&o);
+        q += W;
+    }
+    // the term reads b[q + 2m] only for Hadamard, the update only for the triangle sums
+    let term_at = |b: &[f64], q: usize| term(b[q], b[q + m], if KIND == 1 { b[q + 2 * m] } else { 0.0 });
+    let next_at = |b: &[f64], q: usize| next(b[q], b[q + m], if KIND == 2 { b[q + 2 * m] } else { 0.0 });
+    let mut tail = 0.0;
+    for q in q..cnt {
+        let d = term_at(b, q);
+        tail += d * d;
+        if q < upto {
+            b[q] = next_at(b, q);
         }
     }
-    for q in 0..QB {
-        for c in 0..4 {
-            if q < cnt[c] {
-                let d = h[c] + l[c];
-                acc[c] += d * d;
-                if q + 1 < cnt[c] {
-                    let (x, xe) = inc(start[c] + q);
-                    run_add(&mut h[c], &mut l[c], x, xe);
-                }
+    let mut q = q.max(cnt);
+    // updates only (past the last term)
+    while q + W <= upto {
+        let x0: [f64; W] = b[q..q + W].try_into().expect("block");
+        let x1: [f64; W] = b[q + m..q + m + W].try_into().expect("block");
+        let x2: [f64; W] = if KIND == 2 { b[q + 2 * m..q + 2 * m + W].try_into().expect("block") } else { x1 };
+        let mut o = [0.0f64; W];
+        for l in 0..W {
+            o[l] = next(x0[l], x1[l], x2[l]);
+        }
+        b[q..q + W].copy_from_slice(&o);
+        q += W;
+    }
+    for q in q..upto {
+        b[q] = next_at(b, q);
+    }
+    let mut s = 0.0;
+    for v in acc.chunks(4) {
+        s += (v[0] + v[1]) + (v[2] + v[3]);
+    }
+    s + tail
+}
+
+/// Lanes of the segmented running sums.
+const LANES: usize = 16;
+
+/// `sum_{k < w.len()} d(k)^2` with `d(k) = d0 + w[0] + ... + w[k-1]` (the last increment is not
+/// used). The block is cut into [`LANES`] segments whose start values come from `d0` and the
+/// segment sums by double-double additions; inside a segment the running value is a plain
+/// f64 (at most `w.len() / LANES` additions, so its rounding stays near 1e-13 relative and ends
+/// with the segment). The lanes run side by side, so no dependency chain limits the loop.
+#[inline(always)]
+fn running_sum_sq(d0: Dd, w: &[f64]) -> f64 {
+    let mut d = [0.0f64; LANES];
+    let seg = segment_starts(d0, w, &mut d);
+    let mut sq = [0.0f64; LANES];
+    for k in 0..seg {
+        for l in 0..LANES {
+            let v = d[l];
+            sq[l] += v * v;
+            d[l] = v + w[l * seg + k];
+        }
+    }
+    // the remainder continues from the end of the last lane
+    let mut v = d[LANES - 1];
+    let mut tail = 0.0;
+    for &x in &w[LANES * seg..] {
+        tail += v * v;
+        v += x;
+    }
+    let mut s = 0.0;
+    for q in sq.chunks(4) {
+        s += (q[0] + q[1]) + (q[2] + q[3]);
+    }
+    s + tail
+}
+
+/// Writes into `d` the value of the running sum `d0 + w[0] + ... ` at the start of each of
+/// the [`LANES`] segments of length `seg = w.len() / LANES` (returned).
+#[inline(always)]
+fn segment_starts(d0: Dd, w: &[f64], d: &mut [f64; LANES]) -> usize {
+    let seg = w.len() / LANES;
+    let mut run = d0;
+    for l in 0..LANES {
+        d[l] = run.value();
+        let part = &w[l * seg..(l + 1) * seg];
+        let mut acc = [0.0f64; 8];
+        let full = seg - seg % 8;
+        for c in part[..full].chunks_exact(8) {
+            for j in 0..8 {
+                acc[j] += c[j];
             }
         }
+        let mut t = part[full..].iter().sum::<f64>();
+        for j in 0..8 {
+            t += acc[j];
+        }
+        run.add(t);
     }
-    acc
+    seg
 }
 
-/// Numerator at a large factor `m` (a multiple of the quarter block QB) by sliding a running
-/// term along each tile: four quarters at once, each started from the exact block sums, so four
-/// independent dependency chains share the loop.
-fn large_level(y: &[f64], mean: f64, k: Kind, m: usize, pd: &[Dd], pf: &[Dd]) -> f64 {
+/// `sum_k v(k)^2` for the doubly running `v(k) = v0 + u(0) + ... + u(k-1)`,
+/// `u(k) = u0 + w[0] + ... + w[k-1]`, segmented as in [`running_sum_sq`]: the segment start
+/// values follow from each segment's sum `W` and first moment `M = sum_r r w[r]` (about the
+/// segment start) as `U' = U + W`, `V' = V + L U + (L - 1) W - M`, in double-double.
+#[inline(always)]
+fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
+    let seg = w.len() / LANES;
+    let (mut u, mut v) = ([0.0f64; LANES], [0.0f64; LANES]);
+    let (mut uu, mut vv) = (u0, v0);
+    for l in 0..LANES {
+        u[l] = uu.value();
+        v[l] = vv.value();
+        let part = &w[l * seg..(l + 1) * seg];
+        let (mut sw, mut sm) = ([0.0f64; 8], [0.0f64; 8]);
+        let full = seg - seg % 8;
+        for (c, chunk) in part[..full].chunks_exact(8).enumerate() {
+            for j in 0..8 {
+                sw[j] += chunk[j];
+                sm[j] += (c * 8 + j) as f64 * chunk[j];
+            }
+        }
+        let (mut tw, mut tm) = (0.0, 0.0);
+        for (r, &x) in part.iter().enumerate().skip(full) {
+            tw += x;
+            tm += r as f64 * x;
+        }
+        for j in 0..8 {
+            tw += sw[j];
+            tm += sm[j];
+        }
+        vv.add_dd(mul_small(uu, seg as f64));
+        vv.add((seg as f64 - 1.0) * tw);
+        vv.add(-tm);
+        uu.add(tw);
+    }
+    let mut sq = [0.0f64; LANES];
+    for k in 0..seg {
+        for l in 0..LANES {
+            let x = v[l];
+            sq[l] += x * x;
+            v[l] = x + u[l];
+            u[l] += w[l * seg + k];
+        }
+    }
+    let (mut x, mut y) = (v[LANES - 1], u[LANES - 1]);
+    let mut tail = 0.0;
+    for &d in &w[LANES * seg..] {
+        tail += x * x;
+        x += y;
+        y += d;
+    }
+    let mut s = 0.0;
+    for q in sq.chunks(4) {
+        s += (q[0] + q[1]) + (q[2] + q[3]);
+    }
+    s + tail
+}
+
+/// `c * x` for an integer `c < 2^26`, exact up to the double-double rounding (Dekker split).
+#[inline(always)]
+fn mul_small(x: Dd, c: f64) -> Dd {
+    let split = 134217729.0 * x.hi;
+    let h = split - (split - x.hi);
+    let l = x.hi - h;
+    let mut r = Dd::ZERO;
+    r.add(c * h);
+    r.add(c * l);
+    r.add(c * x.lo);
+    r
+}
+
+/// One quarter block of a large level: `cnt` term positions from `a`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64 {
+    let w = &mut w[..cnt];
+    let n = z.len();
+    // increments of the running term; the last one is never used (and may read past the end)
+    let last = cnt - 1;
+    match k {
+        Kind::Allan => {
+            let (z0, z1, z2) = (&z[a..a + last], &z[a + m..a + m + last], &z[a + 2 * m..a + 2 * m + last]);
+            for q in 0..last {
+                w[q] = ((z2[q] - mean) - 2.0 * (z1[q] - mean)) + (z0[q] - mean);
+            }
+        }
+        Kind::Hadamard | Kind::Modified => {
+            // z_{i+3m} - 3 z_{i+2m} + 3 z_{i+m} - z_i, zero where i + 3m runs past the record
+            let have = if a + 3 * m < n { (n - a - 3 * m).min(last) } else { 0 };
+            let (z0, z1, z2, z3) = (&z[a..a + have], &z[a + m..a + m + have], &z[a + 2 * m..a + 2 * m + have], &z[a + 3 * m..a + 3 * m + have]);
+            for q in 0..have {
+                w[q] = ((z3[q] - z0[q]) + 3.0 * (z1[q] - z2[q])) as f64;
+            }
+            w[have..last].fill(0.0);
+        }
+    }
+    w[last] = 0.0;
+    if k == Kind::Modified {
+        // u (the Hadamard-like term) runs along; v, the modified term, runs on u
+        running2_sum_sq(d0, v0, w)
+    } else {
+        running_sum_sq(d0, w)
+    }
+}
+
+wide_fn!(large_block = large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
+
+/// Numerators at the large factors `ms` (multiples of the quarter block QB): each quarter
+/// block of term positions is started from the exact block sums and then runs along the record
+/// ([`running_sum_sq`]). One task takes one block at every factor, so the chunks of the input
+/// that several factors read (the factors are powers of two) are fetched once.
+fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd]) -> Vec<f64> {
     let m_samples = y.len();
-    let n_pos = positions(k, m_samples, m);
-    let tiles = n_pos.div_ceil(TILE);
-    let blocks = m / QB;
-    let s_at = |a: usize| pd[(a + m) / QB].sub(pd[a / QB]); // S_m(a), a a multiple of QB
+    let s_at = |a: usize, m: usize| pd[(a + m) / QB].sub(pd[a / QB]); // S_m(a), a a multiple of QB
     // triangle sum T_m(a) from block sums D_b and first moments F_b (weights affine per block)
-    let t_at = |a: usize| -> Dd {
+    let t_at = |a: usize, m: usize| -> Dd {
+        let blocks = m / QB;
         let b0 = a / QB;
         let mut acc = Dd::ZERO;
         for q in 0..2 * blocks {
@@ -329,62 +488,46 @@ fn large_level(y: &[f64], mean: f64, k: Kind, m: usize, pd: &[Dd], pf: &[Dd]) ->
         }
         acc
     };
-    let d3_at = |a: usize| -> Dd {
-        let mut d = s_at(a + 2 * m);
-        d.add_dd(s_at(a));
-        let s1 = s_at(a + m);
+    let d3_at = |a: usize, m: usize| -> Dd {
+        let mut d = s_at(a + 2 * m, m);
+        d.add_dd(s_at(a, m));
+        let s1 = s_at(a + m, m);
         d.sub(Dd { hi: 2.0 * s1.hi, lo: 2.0 * s1.lo })
     };
-    let parts: Vec<f64> = (0..tiles)
+    let n_first = ms.first().map(|&m| positions(k, m_samples, m)).unwrap_or(0);
+    let parts: Vec<Vec<f64>> = (0..n_first.div_ceil(QB))
         .into_par_iter()
-        .map(|ti| {
-            let a = ti * TILE;
-            let start = [a, a + QB, a + 2 * QB, a + 3 * QB];
-            let cnt = start.map(|st| if st < n_pos { (n_pos - st).min(QB) } else { 0 });
-            let z = |i: usize| y[i] - mean;
-            let mut acc = [0.0f64; 4];
-            match k {
-                Kind::Allan => {
-                    acc = single(&start, &cnt, |a0| s_at(a0 + m).sub(s_at(a0)), |i| ((z(i + 2 * m) - 2.0 * z(i + m)) + z(i), 0.0));
-                }
-                Kind::Hadamard => {
-                    acc = single(&start, &cnt, d3_at, |i| inc3(z(i), z(i + m), z(i + 2 * m), z(i + 3 * m)));
-                }
-                Kind::Modified => {
-                    let (mut vh, mut vl, mut uh, mut ul) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
-                    for c in 0..4 {
-                        if cnt[c] > 0 {
-                            let v0 = t_at(start[c] + m).sub(t_at(start[c]));
-                            let u0 = d3_at(start[c]);
-                            (vh[c], vl[c], uh[c], ul[c]) = (v0.hi, v0.lo, u0.hi, u0.lo);
+        .map_init(
+            || vec![0.0f64; QB],
+            |w, bi| {
+                let a = bi * QB;
+                ms.iter()
+                    .map(|&m| {
+                        let n_pos = positions(k, m_samples, m);
+                        if a >= n_pos {
+                            return 0.0;
                         }
-                    }
-                    for q in 0..QB {
-                        for c in 0..4 {
-                            if q < cnt[c] {
-                                let i = start[c] + q;
-                                let v = vh[c] + vl[c];
-                                acc[c] += v * v;
-                                if q + 1 < cnt[c] {
-                                    run_add(&mut vh[c], &mut vl[c], uh[c], ul[c]);
-                                    if i + 3 * m < m_samples {
-                                        let (x, xe) = inc3(z(i), z(i + m), z(i + 2 * m), z(i + 3 * m));
-                                        run_add(&mut uh[c], &mut ul[c], x, xe);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-            (acc[0] + acc[1]) + (acc[2] + acc[3])
-        })
+                        let cnt = (n_pos - a).min(QB);
+                        let (d0, v0) = match k {
+                            Kind::Allan => (s_at(a + m, m).sub(s_at(a, m)), Dd::ZERO),
+                            Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
+                            Kind::Modified => (d3_at(a, m), t_at(a + m, m).sub(t_at(a, m))),
+                        };
+                        large_block(y, mean, k, m, a, cnt, d0, v0, w)
+                    })
+                    .collect()
+            },
+        )
         .collect();
-    let mut s = Dd::ZERO;
-    for p in parts {
-        s.add(p);
-    }
-    s.value()
+    (0..ms.len())
+        .map(|i| {
+            let mut s = Dd::ZERO;
+            for p in &parts {
+                s.add(p[i]);
+            }
+            s.value()
+        })
+        .collect()
 }
 
 /// Numerators and term counts of `est` at the power-of-two factors `ms` (ascending) on rate data
@@ -422,7 +565,7 @@ pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Vec<SumN> {
     let mut pd = vec![Dd::ZERO];
     let mut pf = vec![Dd::ZERO];
     for o in &outs {
-        for qi in 0..4 {
+        for qi in 0..BLOCKS {
             let mut d = *pd.last().expect("non-empty");
             d.add_dd(o.blocks[qi]);
             pd.push(d);
@@ -431,59 +574,130 @@ pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Vec<SumN> {
             pf.push(f);
         }
     }
-    for (idx, &m) in ms.iter().enumerate() {
-        if m > 1 << SMALL_LOG {
-            let n = positions(k, m_samples, m);
-            let s = if n > 0 { large_level(y, mean, k, m, &pd, &pf) } else { 0.0 };
-            result[idx] = SumN { sum: s, n: n as u64 };
-        }
+    let large: Vec<(usize, usize)> = ms.iter().copied().enumerate().filter(|&(_, m)| m > 1 << SMALL_LOG).collect();
+    let large_ms: Vec<usize> = large.iter().map(|&(_, m)| m).collect();
+    for (&(idx, m), s) in large.iter().zip(large_levels(y, mean, k, &large_ms, &pd, &pf)) {
+        result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
     result
 }
 
-/// Sum over one end of the record of the squared TOTVAR terms that touch the mirror image, for
-/// factor m: with `C(k) = z_0 + ... + z_{k-1}` counted from that end, the left-end term centred on
-/// point i (1 <= i <= m-1) is `C(i+m) - 2 C(i) - C(m-i)` (ALGORITHMS.md section 2, in rate
-/// form); the right end is the same with the record reversed. Three running double-double sums,
-/// O(m).
-fn edge_sum(z: impl Fn(usize) -> f64, m: usize) -> f64 {
-    if m < 2 {
-        return 0.0;
-    }
-    let mut hi_sum = Dd::ZERO; // C(m+1)
-    for r in 0..=m {
-        hi_sum.add(z(r));
-    }
-    let (mut ah, mut al) = (z(0), 0.0); // C(i), i = 1
-    let (mut bh, mut bl) = (hi_sum.hi, hi_sum.lo); // C(i+m)
-    let mut cm = hi_sum;
-    cm.add(-z(m));
-    cm.add(-z(m - 1));
-    let (mut ch, mut cl) = (cm.hi, cm.lo); // C(m-i)
-    let mut acc = [0.0f64; 4];
-    for i in 1..m {
-        let (t1, e1) = two_sum(bh, -2.0 * ah);
-        let (t2, e2) = two_sum(t1, -ch);
-        let t = t2 + ((e1 + e2) + (bl - 2.0 * al - cl));
-        acc[i & 3] += t * t;
-        if i + 1 < m {
-            run_add(&mut ah, &mut al, z(i), 0.0);
-            run_add(&mut bh, &mut bl, z(i + m), 0.0);
-            run_add(&mut ch, &mut cl, -z(m - i - 1), 0.0);
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3])
-}
-
 /// The reflected part of TOTVAR at factor m (both ends), and its term count `2(m-1)`.
 pub fn total_edges(y: &[f64], mean: f64, m: usize) -> SumN {
+    total_edges_all(y, mean, &[m])[0]
+}
+
+/// Block prefix sums `P[b] = C(b QB)` of one end of the record (`C` counted from that end),
+/// far enough for factors up to `max_m` (terms reach `C(2m - 1)`).
+fn end_prefix(y: &[f64], mean: f64, left: bool, max_m: usize) -> Vec<Dd> {
     let n = y.len();
-    if m < 2 || 2 * m > n {
-        return SumN::default();
+    let span = (2 * max_m).min(n);
+    let nb = span / QB;
+    let sums: Vec<Dd> = (0..nb)
+        .into_par_iter()
+        .map_init(
+            || vec![0.0f64; QB],
+            |buf, b| {
+                let src = if left { &y[b * QB..(b + 1) * QB] } else { &y[n - (b + 1) * QB..n - b * QB] };
+                for (d, v) in buf.iter_mut().zip(src) {
+                    *d = v - mean;
+                }
+                block_stats(buf, false).0
+            },
+        )
+        .collect();
+    let mut p = Vec::with_capacity(nb + 1);
+    let mut acc = Dd::ZERO;
+    p.push(acc);
+    for d in sums {
+        acc.add_dd(d);
+        p.push(acc);
     }
-    let left = edge_sum(|r| y[r] - mean, m);
-    let right = edge_sum(|r| y[n - 1 - r] - mean, m);
-    SumN { sum: left + right, n: 2 * (m as u64 - 1) }
+    p
+}
+
+/// One block of reflected terms at one end: positions `i0 .. i0 + len` (1 <= i0, i0 + len <= m),
+/// the first term `d0` exact, the rest by running increments
+/// `z_{i+m} - 2 z_i + z_{m-1-i}` (ALGORITHMS.md section 2 in rate form; `z` counted from the
+/// end in question).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn edge_block_body(y: &[f64], mean: f64, left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64 {
+    let n = y.len();
+    let w = &mut w[..len];
+    if left {
+        let (a, b, c) = (&y[i0 + m..i0 + m + len], &y[i0..i0 + len], &y[m - i0 - len..m - i0]);
+        for q in 0..len {
+            w[q] = ((a[q] - mean) - 2.0 * (b[q] - mean)) + (c[len - 1 - q] - mean);
+        }
+    } else {
+        // z_r = y[n-1-r]: the first two streams run backwards through y, the third forwards
+        let (a, b, c) = (&y[n - i0 - m - len..n - i0 - m], &y[n - i0 - len..n - i0], &y[n - m + i0..n - m + i0 + len]);
+        for q in 0..len {
+            w[q] = ((a[len - 1 - q] - mean) - 2.0 * (b[len - 1 - q] - mean)) + (c[q] - mean);
+        }
+    }
+    running_sum_sq(d0, w)
+}
+
+wide_fn!(edge_block = edge_block_body(y: &[f64], mean: f64, left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64);
+
+/// The reflected parts of TOTVAR at the factors `ms` (both ends, ALGORITHMS.md section 2), with
+/// their term counts `2(m-1)`. With `C(k) = z_0 + ... + z_{k-1}` counted from one end, the term
+/// centred on point i (1 <= i <= m-1) is `C(i+m) - 2 C(i) - C(m-i)`. The terms run in blocks of
+/// QB positions, in parallel; each block starts from exact block sums (or, for m < QB, from
+/// direct double-double sums).
+pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize]) -> Vec<SumN> {
+    let n = y.len();
+    let ok = |m: usize| m >= 2 && 2 * m <= n;
+    let max_m = ms.iter().copied().filter(|&m| ok(m)).max().unwrap_or(0);
+    let prefix = [end_prefix(y, mean, true, max_m), end_prefix(y, mean, false, max_m)];
+    let z = |left: bool, r: usize| if left { y[r] - mean } else { y[n - 1 - r] - mean };
+    // C(k) exactly: from the block prefix when k is a multiple of QB, else directly
+    let c_at = |left: bool, k: usize| -> Dd {
+        if k % QB == 0 {
+            return prefix[usize::from(!left)][k / QB];
+        }
+        let mut acc = prefix[usize::from(!left)][k / QB];
+        for r in (k / QB) * QB..k {
+            acc.add(z(left, r));
+        }
+        acc
+    };
+    let mut tasks = Vec::new();
+    for (mi, &m) in ms.iter().enumerate() {
+        if !ok(m) {
+            continue;
+        }
+        for left in [true, false] {
+            let mut i0 = 1;
+            while i0 < m {
+                let i1 = ((i0 / QB + 1) * QB).min(m);
+                tasks.push((mi, left, i0, i1 - i0));
+                i0 = i1;
+            }
+        }
+    }
+    let parts: Vec<f64> = tasks
+        .par_iter()
+        .map_init(
+            || vec![0.0f64; QB],
+            |w, &(mi, left, i0, len)| {
+                let m = ms[mi];
+                let c = c_at(left, i0);
+                let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
+                edge_block(y, mean, left, m, i0, len, d0, w)
+            },
+        )
+        .collect();
+    let mut acc = vec![Dd::ZERO; ms.len()];
+    for (&(mi, ..), p) in tasks.iter().zip(parts) {
+        acc[mi].add(p);
+    }
+    ms.iter()
+        .zip(acc)
+        .map(|(&m, a)| if ok(m) { SumN { sum: a.value(), n: 2 * (m as u64 - 1) } } else { SumN::default() })
+        .collect()
 }
 
 #[cfg(test)]
@@ -507,6 +721,28 @@ mod tests {
             let got = total_edges(&y, mean, m);
             assert_eq!(got.n, want.n, "m={m}");
             assert!((got.sum - want.sum).abs() <= 1e-11 * want.sum.max(1e-300), "m={m}: {} vs {}", got.sum, want.sum);
+        }
+    }
+
+    #[test]
+    fn block_started_edges_equal_exact_reflections() {
+        // factors that are multiples of the block (block-started runs, both ends misaligned
+        // with the record length) and one that is not; a drift, a bias and an outlier
+        let n = 200_003;
+        let mut y = lcg_normal(n, 11);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 2e-3 * i as f64;
+        }
+        y[n - 5000] = 1e8;
+        let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
+        let x = crate::kernels::Points { hi: &s.hi, lo: &s.lo };
+        let mean = finite_mean(&y);
+        let ms = [QB, 2 * QB, 3 * QB, QB + 7, 65_536, 99_000];
+        let got = total_edges_all(&y, mean, &ms);
+        for (g, &m) in got.iter().zip(&ms) {
+            let want = crate::kernels::total_reflected(x, &s.gaps, 0, s.len(), m);
+            assert_eq!(g.n, want.n, "m={m}");
+            assert!((g.sum - want.sum).abs() <= 1e-11 * want.sum, "m={m}: {} vs {}", g.sum, want.sum);
         }
     }
 

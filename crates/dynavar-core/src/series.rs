@@ -149,62 +149,121 @@ pub fn check_rate(rate: f64) -> Result<f64> {
     Ok(1.0 / rate)
 }
 
-/// Scans the data once: rejects inf, counts NaN.
-pub(crate) fn scan(data: &[f64]) -> Result<usize> {
+/// What one pass over the input finds: the NaN count and the mean of the finite values.
+#[derive(Debug, Clone, Copy)]
+pub struct Scan {
+    pub nan: usize,
+    pub mean: f64,
+}
+
+const SCAN_BLOCK: usize = 1 << 16;
+
+/// One block of the scan: its sum of finite values (double-double over 4096-sample runs of
+/// eight plain lanes), the count of finite values, and whether an infinity occurs.
+#[inline(always)]
+fn scan_block_body(data: &[f64]) -> (Dd, usize, bool) {
+    let mut total = Dd::ZERO;
+    let mut n = 0usize;
+    let mut inf = false;
+    for run in data.chunks(4096) {
+        let mut acc = [0.0f64; 8];
+        let mut cnt = [0u32; 8];
+        let mut big = [false; 8];
+        let full = run.len() - run.len() % 8;
+        for c in run[..full].chunks_exact(8) {
+            for j in 0..8 {
+                let v = c[j];
+                let ok = v == v;
+                acc[j] += if ok { v } else { 0.0 };
+                cnt[j] += ok as u32;
+                big[j] |= v.abs() == f64::INFINITY;
+            }
+        }
+        for &v in &run[full..] {
+            let ok = v == v;
+            acc[0] += if ok { v } else { 0.0 };
+            cnt[0] += ok as u32;
+            big[0] |= v.abs() == f64::INFINITY;
+        }
+        total.add(((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])));
+        n += cnt.iter().map(|&c| c as usize).sum::<usize>();
+        inf |= big.iter().any(|&b| b);
+    }
+    (total, n, inf)
+}
+
+fn scan_block(data: &[f64]) -> (Dd, usize, bool) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn wide(data: &[f64]) -> (Dd, usize, bool) {
+                scan_block_body(data)
+            }
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { wide(data) };
+        }
+    }
+    scan_block_body(data)
+}
+
+/// Scans the data once, in parallel blocks: rejects empty data, infinities (naming the first)
+/// and all-NaN data; counts the NaN and takes the mean of the finite values. Any constant would
+/// do for the statistics (they are blind to a rate offset); the mean keeps the angle small.
+pub fn scan_mean(data: &[f64]) -> Result<Scan> {
+    use rayon::prelude::*;
     if data.is_empty() {
         return Err(CoreError::TooShort { what: "data".into(), have: 0, need: 2 });
     }
-    let mut nan = 0usize;
-    for (i, &v) in data.iter().enumerate() {
-        if v.is_nan() {
-            nan += 1;
-        } else if v.is_infinite() {
-            return Err(CoreError::NonFinite { index: i, value: v });
-        }
+    let parts: Vec<(Dd, usize, bool)> = if data.len() <= SCAN_BLOCK {
+        vec![scan_block(data)]
+    } else {
+        data.par_chunks(SCAN_BLOCK).map(scan_block).collect()
+    };
+    if let Some(b) = parts.iter().position(|p| p.2) {
+        let (i, &v) = data[b * SCAN_BLOCK..]
+            .iter()
+            .enumerate()
+            .find(|(_, v)| v.is_infinite())
+            .expect("the block has an infinity");
+        return Err(CoreError::NonFinite { index: b * SCAN_BLOCK + i, value: v });
     }
-    if nan == data.len() {
-        return Err(CoreError::NoFiniteData { len: data.len() });
-    }
-    Ok(nan)
-}
-
-/// Mean of the finite values. Any constant would do for the statistics (they are blind to a
-/// rate offset); the mean keeps the angle small. Eight running sums per 4096-sample block.
-pub(crate) fn finite_mean(data: &[f64]) -> f64 {
     let mut total = Dd::ZERO;
     let mut n = 0usize;
-    for block in data.chunks(4096) {
-        let mut acc = [0.0f64; 8];
-        let mut cnt = [0usize; 8];
-        for (i, &v) in block.iter().enumerate() {
-            let ok = !v.is_nan();
-            acc[i % 8] += if ok { v } else { 0.0 };
-            cnt[i % 8] += ok as usize;
-        }
-        total.add(acc.iter().sum());
-        n += cnt.iter().sum::<usize>();
+    for (t, c, _) in parts {
+        total.add_dd(t);
+        n += c;
     }
     if n == 0 {
-        0.0
-    } else {
-        total.value() / n as f64
+        return Err(CoreError::NoFiniteData { len: data.len() });
     }
+    Ok(Scan { nan: data.len() - n, mean: total.value() / n as f64 })
+}
+
+/// Rejects inf, counts NaN (see [`scan_mean`]).
+pub fn scan(data: &[f64]) -> Result<usize> {
+    scan_mean(data).map(|s| s.nan)
+}
+
+/// Mean of the finite values (0 if there are none).
+pub fn finite_mean(data: &[f64]) -> f64 {
+    scan_mean(data).map(|s| s.mean).unwrap_or(0.0)
 }
 
 impl Series {
     /// Prepares `data` sampled at `rate` Hz.
     pub fn new(data: &[f64], rate: f64, data_type: DataType) -> Result<Self> {
         let tau0 = check_rate(rate)?;
-        let nan = scan(data)?;
+        let found = scan_mean(data)?;
         match data_type {
-            DataType::Rate => Ok(Self::from_rate(data, tau0, nan)),
-            DataType::Angle => Ok(Self::from_angle(data, tau0, nan)),
+            DataType::Rate => Ok(Self::from_rate(data, tau0, found)),
+            DataType::Angle => Ok(Self::from_angle(data, tau0, found.nan)),
         }
     }
 
-    fn from_rate(y: &[f64], tau0: f64, nan: usize) -> Self {
+    fn from_rate(y: &[f64], tau0: f64, found: Scan) -> Self {
         let m = y.len();
-        let mean = finite_mean(y);
+        let Scan { nan, mean } = found;
         let mut hi = Vec::with_capacity(m + 1);
         let mut lo = Vec::with_capacity(m + 1);
         hi.push(0.0);
