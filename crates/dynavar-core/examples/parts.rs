@@ -1,5 +1,5 @@
 //! Timing of the parts of the octave static path at N = 1e7 (profiling aid): best of 5.
-use dynavar_core::{pyramid, Estimator};
+use dynavar_core::{compute_data, pyramid, DataType, Estimator, TauSpec};
 use std::time::Instant;
 
 mod common;
@@ -29,12 +29,17 @@ fn main() {
     best("mean", || dynavar_core::series::finite_mean(&y));
     let small: Vec<usize> = (0..=14).map(|j| 1usize << j).collect();
     let large: Vec<usize> = (15..=22).map(|j| 1usize << j).collect();
+    best("oadev m=1", || pyramid::sums(&y, mean, Estimator::Oadev, &[1]));
+    best("oadev m<=16", || pyramid::sums(&y, mean, Estimator::Oadev, &[1, 2, 4, 8, 16]));
     for est in [Estimator::Oadev, Estimator::Mdev] {
         best(&format!("{} small", est.name()), || pyramid::sums(&y, mean, est, &small));
         best(&format!("{} large", est.name()), || pyramid::sums(&y, mean, est, &large));
     }
     best("edges", || {
         let all: Vec<usize> = small.iter().chain(&large).copied().collect();
-        pyramid::total_edges_all(&y, mean, &all).iter().map(|s| s.sum).sum::<f64>()
+        pyramid::total_edges_all(&y, mean, &all, None).iter().map(|s| s.sum).sum::<f64>()
     });
+    for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev] {
+        best(&format!("{} total", est.name()), || compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave).map(|o| o.devs.len()).unwrap_or(0));
+    }
 }

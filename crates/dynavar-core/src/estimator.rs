@@ -235,9 +235,10 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
         let ms = spec.factors(tau0, max_m);
         let found = if max_m > 0 && crate::pyramid::applicable(est, &ms) { Some(crate::series::scan_mean(data)?) } else { None };
         if let Some(crate::series::Scan { nan: 0, mean }) = found {
-            let sums = crate::pyramid::sums(data, mean, est, &ms);
-            let sums: Vec<SumN> = if est == Estimator::Totdev {
-                let edges = crate::pyramid::total_edges_all(data, mean, &ms);
+            let total = est == Estimator::Totdev;
+            let (sums, ends) = crate::pyramid::sums_ends(data, mean, est, &ms, total);
+            let sums: Vec<SumN> = if total {
+                let edges = crate::pyramid::total_edges_all(data, mean, &ms, ends);
                 sums.into_iter().zip(edges).map(|(s, r)| SumN { sum: s.sum + r.sum, n: s.n + r.n }).collect()
             } else {
                 sums

@@ -70,6 +70,8 @@ struct TileOut {
     /// sums and first moments (about each quarter's start) of the tile's four quarters
     blocks: [Dd; BLOCKS],
     moments: [Dd; BLOCKS],
+    /// sums of the first `head` samples of each block (see [`sums_ends`])
+    heads: [Dd; BLOCKS],
 }
 
 /// Quarter of a tile: the granularity of the block sums that start the sliding loops.
@@ -151,11 +153,11 @@ macro_rules! wide_fn {
     };
 }
 
-wide_fn!(tile = tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut);
+wide_fn!(tile = tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, head: usize, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut);
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut {
+fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, head: usize, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut {
     let m_samples = y.len();
     let len = (TILE + HALO).min(m_samples - a);
     s.clear();
@@ -163,12 +165,22 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
     let own = TILE.min(m_samples - a);
     let mut blocks = [Dd::ZERO; BLOCKS];
     let mut moments = [Dd::ZERO; BLOCKS];
+    let mut heads = [Dd::ZERO; BLOCKS];
     for qi in 0..BLOCKS {
         let lo = (qi * QB).min(own);
         let hi = ((qi + 1) * QB).min(own);
-        let (b, mo) = block_stats(&s[lo..hi], want_moment);
-        blocks[qi] = b;
-        moments[qi] = mo;
+        if head > 0 && !want_moment {
+            let mid = (lo + head).min(hi);
+            let first = block_stats(&s[lo..mid], false).0;
+            let mut b = block_stats(&s[mid..hi], false).0;
+            b.add_dd(first);
+            heads[qi] = first;
+            blocks[qi] = b;
+        } else {
+            let (b, mo) = block_stats(&s[lo..hi], want_moment);
+            blocks[qi] = b;
+            moments[qi] = mo;
+        }
     }
     let mut sums = vec![0.0; small.len()];
     if k == Kind::Modified {
@@ -228,7 +240,7 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
             next += 1;
         }
     }
-    TileOut { sums, blocks, moments }
+    TileOut { sums, blocks, moments, heads }
 }
 
 /// One pyramid level in place, for `q` ascending: the squared terms at factor `m` for
@@ -306,7 +318,8 @@ fn running_sum_sq(d0: Dd, w: &[f64]) -> f64 {
     let mut d = [0.0f64; LANES];
     let seg = segment_starts(d0, w, &mut d);
     let mut sq = [0.0f64; LANES];
-    for k in 0..seg {
+    let done = lanes_fast::<false>(w, seg, &mut d, &mut [0.0; LANES], &mut sq);
+    for k in done..seg {
         for l in 0..LANES {
             let v = d[l];
             sq[l] += v * v;
@@ -325,6 +338,79 @@ fn running_sum_sq(d0: Dd, w: &[f64]) -> f64 {
         s += (q[0] + q[1]) + (q[2] + q[3]);
     }
     s + tail
+}
+
+/// The lane loops of [`running_sum_sq`] (`DOUBLE = false`: `sq += d^2; d += w`) and
+/// [`running2_sum_sq`] (`DOUBLE = true`: `sq += d^2; d += u; u += w`) over the first
+/// `4 * (seg / 4)` steps, with AVX2 when the CPU has it: each lane reads its own segment, so
+/// four contiguous values of four segments are loaded and transposed in registers. The same
+/// additions and multiplications as the scalar loop, in the same order (no FMA), so both give
+/// identical results. Returns the number of steps done (0 without AVX2).
+#[inline(always)]
+fn lanes_fast<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert!(w.len() >= LANES * seg);
+            // SAFETY: AVX2 is present (checked above) and every load stays inside `w`: lane l
+            // reads w[l * seg + k .. l * seg + k + 4] with k + 4 <= seg.
+            return unsafe { lanes_avx2::<DOUBLE>(w, seg, d, u, sq) };
+        }
+    }
+    let _ = (w, seg, d, u, sq);
+    0
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lanes_avx2<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
+    use std::arch::x86_64::*;
+    const G: usize = LANES / 4;
+    let p = w.as_ptr();
+    let mut dv = [_mm256_setzero_pd(); G];
+    let mut uv = [_mm256_setzero_pd(); G];
+    let mut sv = [_mm256_setzero_pd(); G];
+    for g in 0..G {
+        dv[g] = _mm256_loadu_pd(d.as_ptr().add(4 * g));
+        uv[g] = _mm256_loadu_pd(u.as_ptr().add(4 * g));
+        sv[g] = _mm256_loadu_pd(sq.as_ptr().add(4 * g));
+    }
+    let steps = seg - seg % 4;
+    let mut k = 0;
+    while k < steps {
+        for g in 0..G {
+            let r0 = _mm256_loadu_pd(p.add((4 * g) * seg + k));
+            let r1 = _mm256_loadu_pd(p.add((4 * g + 1) * seg + k));
+            let r2 = _mm256_loadu_pd(p.add((4 * g + 2) * seg + k));
+            let r3 = _mm256_loadu_pd(p.add((4 * g + 3) * seg + k));
+            let t0 = _mm256_unpacklo_pd(r0, r1);
+            let t1 = _mm256_unpackhi_pd(r0, r1);
+            let t2 = _mm256_unpacklo_pd(r2, r3);
+            let t3 = _mm256_unpackhi_pd(r2, r3);
+            let cols = [
+                _mm256_permute2f128_pd(t0, t2, 0x20),
+                _mm256_permute2f128_pd(t1, t3, 0x20),
+                _mm256_permute2f128_pd(t0, t2, 0x31),
+                _mm256_permute2f128_pd(t1, t3, 0x31),
+            ];
+            for c in cols {
+                sv[g] = _mm256_add_pd(sv[g], _mm256_mul_pd(dv[g], dv[g]));
+                if DOUBLE {
+                    dv[g] = _mm256_add_pd(dv[g], uv[g]);
+                    uv[g] = _mm256_add_pd(uv[g], c);
+                } else {
+                    dv[g] = _mm256_add_pd(dv[g], c);
+                }
+            }
+        }
+        k += 4;
+    }
+    for g in 0..G {
+        _mm256_storeu_pd(d.as_mut_ptr().add(4 * g), dv[g]);
+        _mm256_storeu_pd(u.as_mut_ptr().add(4 * g), uv[g]);
+        _mm256_storeu_pd(sq.as_mut_ptr().add(4 * g), sv[g]);
+    }
+    steps
 }
 
 /// Writes into `d` the value of the running sum `d0 + w[0] + ... ` at the start of each of
@@ -388,7 +474,8 @@ fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
         uu.add(tw);
     }
     let mut sq = [0.0f64; LANES];
-    for k in 0..seg {
+    let done = lanes_fast::<true>(w, seg, &mut v, &mut u, &mut sq);
+    for k in done..seg {
         for l in 0..LANES {
             let x = v[l];
             sq[l] += x * x;
@@ -534,6 +621,20 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
 /// `y` without gaps. TOTVAR's result is its interior (Allan) part; the caller adds the
 /// reflected terms.
 pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Vec<SumN> {
+    sums_ends(y, mean, est, ms, false).0
+}
+
+/// Block prefix sums from each end of the record: `left[b] = C(b QB)` with `C(k)` the sum of
+/// the first k samples (mean removed), `right[b]` the same for the last samples.
+pub struct Ends {
+    left: Vec<Dd>,
+    right: Vec<Dd>,
+}
+
+/// [`sums`], and with `want_ends` the block prefix sums from both ends (for TOTVAR's reflected
+/// terms), taken from the same pass: each block also sums its first `M mod QB` samples, which
+/// puts block boundaries counted from the right end on the same grid.
+pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> (Vec<SumN>, Option<Ends>) {
     let k = kind(est);
     let m_samples = y.len();
     let small: Vec<(u32, usize)> = ms
@@ -545,11 +646,12 @@ pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Vec<SumN> {
     let top = small.last().map(|s| s.0).unwrap_or(0);
     let n_tiles = m_samples.div_ceil(TILE);
     let want_moment = k == Kind::Modified && ms.iter().any(|&m| m > 1 << SMALL_LOG);
+    let head = if want_ends && !want_moment { m_samples % QB } else { 0 };
     let outs: Vec<TileOut> = (0..n_tiles)
         .into_par_iter()
         .map_init(
             || (Vec::with_capacity(TILE + HALO), Vec::with_capacity(TILE + HALO)),
-            |(s, t), ti| tile(y, mean, ti * TILE, k, &small, top, want_moment, s, t),
+            |(s, t), ti| tile(y, mean, ti * TILE, k, &small, top, want_moment, head, s, t),
         )
         .collect();
     let mut result = vec![SumN::default(); ms.len()];
@@ -579,12 +681,28 @@ pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Vec<SumN> {
     for (&(idx, m), s) in large.iter().zip(large_levels(y, mean, k, &large_ms, &pd, &pf)) {
         result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
-    result
+    let ends = (want_ends && !want_moment).then(|| {
+        // C from the right at k QB is C(M) - C(M - k QB), and M - k QB = (J - k) QB + (M mod QB)
+        let heads: Vec<Dd> = outs.iter().flat_map(|o| o.heads).collect();
+        let j = m_samples / QB;
+        let at = |b: usize| {
+            let mut c = pd[b];
+            if m_samples % QB > 0 {
+                c.add_dd(heads[b]);
+            }
+            c
+        };
+        let total = at(j);
+        let right = (0..=j).map(|b| total.sub(at(j - b))).collect();
+        pd.truncate(j + 1);
+        Ends { left: pd, right }
+    });
+    (result, ends)
 }
 
 /// The reflected part of TOTVAR at factor m (both ends), and its term count `2(m-1)`.
 pub fn total_edges(y: &[f64], mean: f64, m: usize) -> SumN {
-    total_edges_all(y, mean, &[m])[0]
+    total_edges_all(y, mean, &[m], None)[0]
 }
 
 /// Block prefix sums `P[b] = C(b QB)` of one end of the record (`C` counted from that end),
@@ -647,11 +765,14 @@ wide_fn!(edge_block = edge_block_body(y: &[f64], mean: f64, left: bool, m: usize
 /// centred on point i (1 <= i <= m-1) is `C(i+m) - 2 C(i) - C(m-i)`. The terms run in blocks of
 /// QB positions, in parallel; each block starts from exact block sums (or, for m < QB, from
 /// direct double-double sums).
-pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize]) -> Vec<SumN> {
+pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -> Vec<SumN> {
     let n = y.len();
     let ok = |m: usize| m >= 2 && 2 * m <= n;
     let max_m = ms.iter().copied().filter(|&m| ok(m)).max().unwrap_or(0);
-    let prefix = [end_prefix(y, mean, true, max_m), end_prefix(y, mean, false, max_m)];
+    let prefix = match ends {
+        Some(e) => [e.left, e.right],
+        None => [end_prefix(y, mean, true, max_m), end_prefix(y, mean, false, max_m)],
+    };
     let z = |left: bool, r: usize| if left { y[r] - mean } else { y[n - 1 - r] - mean };
     // C(k) exactly: from the block prefix when k is a multiple of QB, else directly
     let c_at = |left: bool, k: usize| -> Dd {
@@ -738,7 +859,13 @@ mod tests {
         let x = crate::kernels::Points { hi: &s.hi, lo: &s.lo };
         let mean = finite_mean(&y);
         let ms = [QB, 2 * QB, 3 * QB, QB + 7, 65_536, 99_000];
-        let got = total_edges_all(&y, mean, &ms);
+        let got = total_edges_all(&y, mean, &ms, None);
+        // the block prefix sums from the interior pass give the same sums
+        let (_, ends) = sums_ends(&y, mean, Estimator::Totdev, &[1, 2], true);
+        let via = total_edges_all(&y, mean, &ms, ends);
+        for (a, b) in got.iter().zip(&via) {
+            assert!((a.sum - b.sum).abs() <= 1e-13 * a.sum, "{} vs {}", a.sum, b.sum);
+        }
         for (g, &m) in got.iter().zip(&ms) {
             let want = crate::kernels::total_reflected(x, &s.gaps, 0, s.len(), m);
             assert_eq!(g.n, want.n, "m={m}");
