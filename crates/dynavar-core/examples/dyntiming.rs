@@ -1,4 +1,5 @@
-//! Rough timing of the dynamic engine's pieces (profiling aid).
+//! Timing of the dynamic engine's pieces (profiling aid): best of 5 runs each.
+//! `dyntiming davar` stops after the DAVAR case.
 use dynavar_core::dynamic::evaluate;
 use dynavar_core::schedule::{adaptive, fixed, Adaptive};
 use dynavar_core::{DataType, Estimator, Series};
@@ -6,25 +7,30 @@ use std::time::Instant;
 
 mod common;
 
+fn best<R>(what: &str, mut f: impl FnMut() -> R) -> R {
+    let mut t_best = f64::INFINITY;
+    let mut r = None;
+    for _ in 0..5 {
+        let t = Instant::now();
+        r = Some(f());
+        t_best = t_best.min(t.elapsed().as_secs_f64());
+    }
+    println!("{what:<28} {:8.1} ms", t_best * 1e3);
+    r.expect("ran")
+}
+
 fn main() {
     let n = 1_000_000;
     let y = common::uniform(n);
-    let t = Instant::now();
-    let series = Series::new(&y, 1.0, DataType::Rate).unwrap();
-    println!("prepare {:?}", t.elapsed());
-    let t = Instant::now();
-    let sch = fixed(&y, 0, 10_000, 10).unwrap();
-    println!("fixed schedule + kurtosis {:?} ({} windows)", t.elapsed(), sch.windows.len());
+    let series = best("prepare", || Series::new(&y, 1.0, DataType::Rate).unwrap());
+    let sch = best("fixed schedule + kurtosis", || fixed(&y, 0, 10_000, 10).unwrap());
     let ms: Vec<usize> = (0..12).map(|k| 1usize << k).collect();
-    let t = Instant::now();
-    evaluate(&series, Estimator::Oadev, &ms, &sch.windows, &|_, _| true).unwrap();
-    println!("davar evaluate {:?}", t.elapsed());
+    best("davar evaluate", || evaluate(&series, Estimator::Oadev, &ms, &sch.windows, &|_, _| true).unwrap());
+    if std::env::args().nth(1).as_deref() == Some("davar") {
+        return;
+    }
     let p = Adaptive { min_window: 4096, max_window: 32768, window_step: 2.0 * 256.0 * (32768.0 - 4096.0) / 4096.0, threshold: 3.1, initial_window: 32768, hop: 256 };
-    let t = Instant::now();
-    let sch = adaptive(&y, 0, &p).unwrap();
-    println!("adaptive schedule {:?} ({} windows)", t.elapsed(), sch.windows.len());
+    let sch = best("adaptive schedule", || adaptive(&y, 0, &p).unwrap());
     let ms: Vec<usize> = (0..14).map(|k| 1usize << k).collect();
-    let t = Instant::now();
-    evaluate(&series, Estimator::Totdev, &ms, &sch.windows, &|_, _| true).unwrap();
-    println!("kdtvar evaluate {:?}", t.elapsed());
+    best("kdtvar evaluate", || evaluate(&series, Estimator::Totdev, &ms, &sch.windows, &|_, _| true).unwrap());
 }

@@ -171,6 +171,70 @@ fn build_prefix(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, third: bool
     TermPrefix { hi, lo, off, cnt, stride }
 }
 
+/// Terms per block of [`range_sums`].
+const G: usize = 32;
+
+/// Buffers of [`range_sums`], kept across taus (fresh memory costs page faults).
+#[derive(Default)]
+struct RangeWork {
+    terms: Vec<f64>,
+    block_hi: Vec<f64>,
+    block_lo: Vec<f64>,
+}
+
+/// Sums of one tau's `n_terms` terms over many index ranges `[a_e, b_e)`, without a
+/// double-double prefix over every position: the terms are made once (`fill(a, out)` writes the
+/// terms `a .. a + out.len()`), summed in plain f64 per block of [`G`], and the block sums
+/// accumulated in double-double. A range's sum is its partial first block, its whole blocks
+/// (a difference of two accumulated values) and its partial last block, so it contains exactly
+/// its own terms: a huge term outside the range leaves no trace in it. Sums go to `out`.
+fn range_sums(ranges: &[(usize, usize)], n_terms: usize, fill: &(dyn Fn(usize, &mut [f64]) + Sync), w: &mut RangeWork, out: &mut Vec<f64>) {
+    out.clear();
+    let nb = n_terms / G;
+    w.terms.resize(n_terms, 0.0);
+    w.block_hi.resize(nb + 1, 0.0);
+    w.block_lo.resize(nb + 1, 0.0);
+    // terms and block sums, in parallel chunks of whole blocks
+    let per = CHUNK - CHUNK % G;
+    w.terms.par_chunks_mut(per).zip(w.block_hi[1..].par_chunks_mut(per / G)).enumerate().for_each(|(c, (t, bs))| {
+        fill(c * per, t);
+        for (blk, v) in t.chunks_exact(G).zip(bs.iter_mut()) {
+            let mut acc = [0.0f64; 8];
+            for q in blk.chunks_exact(8) {
+                for j in 0..8 {
+                    acc[j] += q[j];
+                }
+            }
+            *v = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+        }
+    });
+    // accumulated in double-double: hi the rounded running sum, lo its exact rounding errors
+    let (mut h, mut l) = (0.0f64, 0.0f64);
+    w.block_lo[0] = 0.0;
+    for j in 1..=nb {
+        let (s, e) = two_sum(h, w.block_hi[j]);
+        h = s;
+        l += e;
+        w.block_hi[j] = h;
+        w.block_lo[j] = l;
+    }
+    w.block_hi[0] = 0.0;
+    let (t, bh, bl) = (&w.terms, &w.block_hi, &w.block_lo);
+    out.par_extend(ranges.par_iter().with_min_len(1024).map(|&(a, b)| {
+        if a >= b {
+            return 0.0;
+        }
+        let (ca, cb) = (a.div_ceil(G), b / G);
+        if ca >= cb {
+            return t[a..b].iter().sum::<f64>();
+        }
+        let head: f64 = t[a..ca * G].iter().sum();
+        let tail: f64 = t[cb * G..b].iter().sum();
+        let (d, e) = two_sum(bh[cb], -bh[ca]);
+        (d + ((e + (bl[cb] - bl[ca])) + (head + tail))).max(0.0)
+    }));
+}
+
 /// Points of window `w`: (first point, number of points).
 fn window_points(w: Window, dt: DataType) -> (usize, usize) {
     match dt {
@@ -195,6 +259,9 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
     let (x, third, span) = term_source(est, &prep);
     let gaps = &series.gaps;
     let mut buf = (Vec::new(), Vec::new());
+    let (mut work, mut sums) = (RangeWork::default(), Vec::new());
+    // TOTVAR's mirror terms run along the rates (one array of the record's length)
+    let rates = (est == Estimator::Totdev && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M)).then(|| crate::kernels::rates(prep.points()));
     for (ti, &m) in ms.iter().enumerate() {
         let stride = if matches!(est, Estimator::Adev | Estimator::Hdev) { m } else { 1 };
         // the prefix runs over every term position: TOTVAR's interior terms are the Allan terms,
@@ -205,40 +272,69 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
             other => other,
         };
         let n_terms = prefix_est.terms(series.len(), m);
-        let col: Vec<(f64, u64)> = if n_terms == 0 {
-            vec![(f64::NAN, 0); e]
-        } else {
-            let pre = build_prefix(x, gaps, m, stride, third, span, n_terms, buf);
-            let col = windows
-                .par_iter()
-                .map(|&w| {
+        let fast = gaps.is_none() && stride == 1;
+        if n_terms > 0 {
+            // interior term sums per window: from range sums (gap-free, stride 1) or the prefix
+            let (interior, pre): (Vec<SumN>, Option<TermPrefix>) = if fast {
+                // term ranges of the windows (empty where the window is too short for m)
+                let ranges: Vec<(usize, usize)> = windows
+                    .iter()
+                    .map(|&w| {
+                        let (p0, nw) = window_points(w, series.data_type);
+                        if m > est.max_m(nw) {
+                            return (p0, p0);
+                        }
+                        let k = if matches!(est, Estimator::Totdev) { nw.saturating_sub(2 * m) } else { est.terms(nw, m) };
+                        (p0, p0 + k)
+                    })
+                    .collect();
+                let fill = |a: usize, out: &mut [f64]| {
+                    if third {
+                        d3_squares(x.hi, x.lo, a, m, out);
+                    } else {
+                        d2_squares(x.hi, x.lo, a, m, out);
+                    }
+                };
+                range_sums(&ranges, n_terms, &fill, &mut work, &mut sums);
+                (ranges.iter().zip(&sums).map(|(&(a, b), &sum)| SumN { sum, n: (b - a) as u64 }).collect(), None)
+            } else {
+                let pre = build_prefix(x, gaps, m, stride, third, span, n_terms, std::mem::take(&mut buf));
+                let sums = windows
+                    .par_iter()
+                    .map(|&w| {
+                        let (p0, nw) = window_points(w, series.data_type);
+                        if m > est.max_m(nw) {
+                            return SumN::default();
+                        }
+                        // TOTVAR's interior terms are the Allan terms inside the window
+                        let k = if matches!(est, Estimator::Totdev) { nw.saturating_sub(2 * m) } else { est.terms(nw, m) };
+                        pre.range(p0, k)
+                    })
+                    .collect();
+                (sums, Some(pre))
+            };
+            devs.par_chunks_mut(t)
+                .zip(ns.par_chunks_mut(t))
+                .zip(windows.par_iter().zip(interior.par_iter()))
+                .with_min_len(256)
+                .for_each_init(Vec::new, |rbuf, ((drow, nrow), (&w, &inner))| {
                     let (p0, nw) = window_points(w, series.data_type);
                     if m > est.max_m(nw) {
-                        return (f64::NAN, 0);
+                        return;
                     }
-                    let k = est.terms(nw, m);
-                    let mut s = if matches!(est, Estimator::Totdev) {
-                        // interior terms are the Allan terms inside the window
-                        pre.range(p0, nw.saturating_sub(2 * m))
-                    } else {
-                        pre.range(p0, k)
-                    };
+                    let mut s = inner;
                     if matches!(est, Estimator::Totdev) {
-                        let r = total_reflected_fast(prep.points(), gaps, p0, nw, m);
+                        let r = total_reflected_fast(prep.points(), rates.as_deref(), gaps, p0, nw, m, rbuf);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };
                     }
-                    if s.n < 2 {
-                        return (f64::NAN, 0);
+                    if s.n >= 2 {
+                        drow[ti] = variance_from(est, m, series.tau0, series.unit2, s).sqrt();
+                        nrow[ti] = s.n;
                     }
-                    (variance_from(est, m, series.tau0, series.unit2, s).sqrt(), s.n)
-                })
-                .collect();
-            buf = (pre.hi, pre.lo);
-            col
-        };
-        for (ei, (d, n)) in col.into_iter().enumerate() {
-            devs[ei * t + ti] = d;
-            ns[ei * t + ti] = n;
+                });
+            if let Some(pre) = pre {
+                buf = (pre.hi, pre.lo);
+            }
         }
         if !progress(ti + 1, t) {
             return Err(CoreError::Cancelled);
@@ -299,18 +395,20 @@ mod tests {
 
     #[test]
     fn fast_equals_direct_every_estimator() {
-        let mut y = lcg_normal(5000, 9);
-        y[1234] = f64::NAN;
-        for dt in [DataType::Rate, DataType::Angle] {
+        // gap-free (range sums, running mirror terms) and with a gap (prefix path)
+        let clean = lcg_normal(5000, 9);
+        let mut gappy = clean.clone();
+        gappy[1234] = f64::NAN;
+        for (y, dt) in [(&clean, DataType::Rate), (&clean, DataType::Angle), (&gappy, DataType::Rate), (&gappy, DataType::Angle)] {
             let s = Series::new(&y, 2.0, dt).unwrap();
             for hop in [1usize, 37] {
                 let lag = usize::from(dt == DataType::Angle);
                 let sched = fixed(&y[..y.len() - lag], lag, 600, hop).unwrap();
                 let w = &sched.windows[..sched.windows.len().min(200)];
                 for est in Estimator::ALL {
-                    let ms = [1usize, 2, 4, 8, 16, 64, 150, 200, 300];
+                    let ms = [1usize, 2, 4, 8, 16, 31, 33, 64, 150, 200, 256, 300];
                     let fast = evaluate(&s, est, &ms, w, &|_, _| true).unwrap();
-                    let direct = evaluate_direct(&y, 2.0, dt, est, &ms, w).unwrap();
+                    let direct = evaluate_direct(y, 2.0, dt, est, &ms, w).unwrap();
                     close(&fast, &direct, 1e-12);
                 }
             }

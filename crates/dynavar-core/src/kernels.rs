@@ -412,10 +412,80 @@ fn reflected_body(h: &[f64], l: &[f64], off: usize, n: usize, m: usize) -> f64 {
 
 multiversion!(reflected_block, reflected_body, (h: &[f64], l: &[f64], off: usize, n: usize, m: usize));
 
-/// [`total_reflected`] with the gap-free fast path where it applies.
-pub fn total_reflected_fast(x: Points<'_>, gaps: &Gaps, off: usize, n: usize, m: usize) -> SumN {
+/// Factors from which the mirror-image terms run by increments ([`reflected_running`]).
+pub const RUNNING_MIN_M: usize = 128;
+
+/// The mirror-image terms of [`reflected_body`] by running increments: with the rates
+/// `z_k = x_{k+1} - x_k` (exact differences of the split points, [`rates`]), the left-end term
+/// `t_i = 2 x_0 - x_{m-i} - 2 x_i + x_{m+i}` (offsets from `off`) moves by
+/// `z_{m+i} - 2 z_i + z_{m-i-1}`, the right-end one likewise with the record reversed; the first
+/// term of each end is formed exactly and the rest run as segmented sums
+/// ([`crate::running::running_sum_sq`]). `buf` holds at least `m - 1` values.
+#[inline(always)]
+fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+    let k = m - 1;
+    let first = |x0: usize, r: usize, j: usize, p: usize| -> f64 {
+        let (x2h, x2l) = (2.0 * h[x0], 2.0 * l[x0]);
+        (((x2h - h[r]) - 2.0 * h[j]) + h[p]) + (((x2l - l[r]) - 2.0 * l[j]) + l[p])
+    };
+    let w = &mut buf[..k];
+    let last = k - 1;
+    // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1
+    {
+        let (a, b, c) = (&z[off + m + 1..off + m + 1 + last], &z[off + 1..off + 1 + last], &z[off + m - 1 - last..off + m - 1]);
+        for j in 0..last {
+            w[j] = (a[j] - 2.0 * b[j]) + c[last - 1 - j];
+        }
+    }
+    w[last] = 0.0;
+    let t0 = first(off, off + m - 1, off + 1, off + m + 1);
+    let left = crate::running::running_sum_sq(Dd { hi: t0, lo: 0.0 }, w);
+    // right end: w_j = z[off+n-3-j] - 2 z[off+n-m+j] + z[off+n-2m+j]
+    {
+        let (a, b, c) = (&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
+        for j in 0..last {
+            w[j] = (a[last - 1 - j] - 2.0 * b[j]) + c[j];
+        }
+    }
+    w[last] = 0.0;
+    let t0 = first(off + n - 1, off + n - 2, off + n - m, off + n - 2 * m);
+    let right = crate::running::running_sum_sq(Dd { hi: t0, lo: 0.0 }, w);
+    left + right
+}
+
+fn reflected_running(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn wide(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+                reflected_running_body(h, l, z, off, n, m, buf)
+            }
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { wide(h, l, z, off, n, m, buf) };
+        }
+    }
+    reflected_running_body(h, l, z, off, n, m, buf)
+}
+
+/// The rates between consecutive points, `z_k = x_{k+1} - x_k` (the high parts lie on one grid,
+/// so their difference is exact; one rounding in all).
+pub fn rates(x: Points<'_>) -> Vec<f64> {
+    x.hi.windows(2).zip(x.lo.windows(2)).map(|(h, l)| (h[1] - h[0]) + (l[1] - l[0])).collect()
+}
+
+/// [`total_reflected`] with the gap-free fast paths where they apply: given the [`rates`] and
+/// from `RUNNING_MIN_M` on, by running increments (`buf` is grown to `m` as needed), else term
+/// by term.
+pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
     if gaps.is_none() && n >= 3 && 2 * m <= n - 1 {
         let cnt = 2 * (m - 1);
+        if let (Some(z), true) = (rates, m >= RUNNING_MIN_M) {
+            if buf.len() < m {
+                buf.resize(m, 0.0);
+            }
+            return SumN { sum: reflected_running(x.hi, x.lo, z, off, n, m, buf), n: cnt as u64 };
+        }
         return SumN { sum: reflected_block(x.hi, x.lo, off, n, m), n: cnt as u64 };
     }
     total_reflected(x, gaps, off, n, m)
@@ -423,7 +493,7 @@ pub fn total_reflected_fast(x: Points<'_>, gaps: &Gaps, off: usize, n: usize, m:
 
 /// [`total_reflected`] over a whole record.
 pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
-    total_reflected_fast(x, gaps, 0, x.len(), m)
+    total_reflected_fast(x, None, gaps, 0, x.len(), m, &mut Vec::new())
 }
 
 #[cfg(test)]
@@ -463,11 +533,12 @@ mod tests {
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let x = Points { hi: &s.hi, lo: &s.lo };
         for (off, n) in [(0usize, 3002usize), (17, 1000), (500, 2001)] {
-            for m in [1usize, 2, 3, 10, 499, 1000] {
+            for m in [1usize, 2, 3, 10, 63, 64, 65, 100, 499, 1000] {
                 if 2 * m > n - 1 {
                     continue;
                 }
-                let a = total_reflected_fast(x, &s.gaps, off, n, m);
+                let z = rates(x);
+                let a = total_reflected_fast(x, Some(&z), &s.gaps, off, n, m, &mut Vec::new());
                 let b = total_reflected(x, &s.gaps, off, n, m);
                 assert_eq!(a.n, b.n);
                 assert!((a.sum - b.sum).abs() <= 1e-12 * b.sum.max(1e-300), "off={off} n={n} m={m}");

@@ -16,6 +16,7 @@ pub mod kernels;
 pub mod moments;
 pub mod noise_id;
 pub mod pyramid;
+pub mod running;
 pub mod schedule;
 pub mod series;
 pub mod simulate;

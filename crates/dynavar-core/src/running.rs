@@ -1,0 +1,218 @@
+//! Segmented running sums: `sum_k d(k)^2` where `d` runs along a block by increments,
+//! `d(k) = d0 + w[0] + ... + w[k-1]` (and the doubly running form of the modified variance).
+//!
+//! Every sliding estimator term here has this shape: an Allan term at a large factor moves by a
+//! third difference of the rates per position, a TOTVAR mirror term by a difference of three
+//! rates. The block is cut into 16 segments whose start values come from `d0` and the segment
+//! sums in double-double; the segments then run side by side (16 independent chains, AVX2 with
+//! a 4x4 in-register transpose where the CPU has it). Inside a segment the running value is a
+//! plain f64, so its rounding (near 1e-13 relative for blocks of 2^14) ends with the segment and
+//! never crosses a block: callers start each block from exact sums.
+
+use crate::dd::Dd;
+
+/// Lanes of the segmented running sums.
+const LANES: usize = 16;
+
+/// `sum_{k < w.len()} d(k)^2` with `d(k) = d0 + w[0] + ... + w[k-1]` (the last increment is not
+/// used). The block is cut into [`LANES`] segments whose start values come from `d0` and the
+/// segment sums by double-double additions; inside a segment the running value is a plain
+/// f64 (at most `w.len() / LANES` additions, so its rounding stays near 1e-13 relative and ends
+/// with the segment). The lanes run side by side, so no dependency chain limits the loop.
+#[inline(always)]
+pub fn running_sum_sq(d0: Dd, w: &[f64]) -> f64 {
+    let mut d = [0.0f64; LANES];
+    let seg = segment_starts(d0, w, &mut d);
+    let mut sq = [0.0f64; LANES];
+    let done = lanes_fast::<false>(w, seg, &mut d, &mut [0.0; LANES], &mut sq);
+    for k in done..seg {
+        for l in 0..LANES {
+            let v = d[l];
+            sq[l] += v * v;
+            d[l] = v + w[l * seg + k];
+        }
+    }
+    // the remainder continues from the end of the last lane
+    let mut v = d[LANES - 1];
+    let mut tail = 0.0;
+    for &x in &w[LANES * seg..] {
+        tail += v * v;
+        v += x;
+    }
+    let mut s = 0.0;
+    for q in sq.chunks(4) {
+        s += (q[0] + q[1]) + (q[2] + q[3]);
+    }
+    s + tail
+}
+
+/// The lane loops of [`running_sum_sq`] (`DOUBLE = false`: `sq += d^2; d += w`) and
+/// [`running2_sum_sq`] (`DOUBLE = true`: `sq += d^2; d += u; u += w`) over the first
+/// `4 * (seg / 4)` steps, with AVX2 when the CPU has it: each lane reads its own segment, so
+/// four contiguous values of four segments are loaded and transposed in registers. The same
+/// additions and multiplications as the scalar loop, in the same order (no FMA), so both give
+/// identical results. Returns the number of steps done (0 without AVX2).
+#[inline(always)]
+fn lanes_fast<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert!(w.len() >= LANES * seg);
+            // SAFETY: AVX2 is present (checked above) and every load stays inside `w`: lane l
+            // reads w[l * seg + k .. l * seg + k + 4] with k + 4 <= seg.
+            return unsafe { lanes_avx2::<DOUBLE>(w, seg, d, u, sq) };
+        }
+    }
+    let _ = (w, seg, d, u, sq);
+    0
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lanes_avx2<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
+    use std::arch::x86_64::*;
+    const G: usize = LANES / 4;
+    let p = w.as_ptr();
+    let mut dv = [_mm256_setzero_pd(); G];
+    let mut uv = [_mm256_setzero_pd(); G];
+    let mut sv = [_mm256_setzero_pd(); G];
+    for g in 0..G {
+        dv[g] = _mm256_loadu_pd(d.as_ptr().add(4 * g));
+        uv[g] = _mm256_loadu_pd(u.as_ptr().add(4 * g));
+        sv[g] = _mm256_loadu_pd(sq.as_ptr().add(4 * g));
+    }
+    let steps = seg - seg % 4;
+    let mut k = 0;
+    while k < steps {
+        for g in 0..G {
+            let r0 = _mm256_loadu_pd(p.add((4 * g) * seg + k));
+            let r1 = _mm256_loadu_pd(p.add((4 * g + 1) * seg + k));
+            let r2 = _mm256_loadu_pd(p.add((4 * g + 2) * seg + k));
+            let r3 = _mm256_loadu_pd(p.add((4 * g + 3) * seg + k));
+            let t0 = _mm256_unpacklo_pd(r0, r1);
+            let t1 = _mm256_unpackhi_pd(r0, r1);
+            let t2 = _mm256_unpacklo_pd(r2, r3);
+            let t3 = _mm256_unpackhi_pd(r2, r3);
+            let cols = [
+                _mm256_permute2f128_pd(t0, t2, 0x20),
+                _mm256_permute2f128_pd(t1, t3, 0x20),
+                _mm256_permute2f128_pd(t0, t2, 0x31),
+                _mm256_permute2f128_pd(t1, t3, 0x31),
+            ];
+            for c in cols {
+                sv[g] = _mm256_add_pd(sv[g], _mm256_mul_pd(dv[g], dv[g]));
+                if DOUBLE {
+                    dv[g] = _mm256_add_pd(dv[g], uv[g]);
+                    uv[g] = _mm256_add_pd(uv[g], c);
+                } else {
+                    dv[g] = _mm256_add_pd(dv[g], c);
+                }
+            }
+        }
+        k += 4;
+    }
+    for g in 0..G {
+        _mm256_storeu_pd(d.as_mut_ptr().add(4 * g), dv[g]);
+        _mm256_storeu_pd(u.as_mut_ptr().add(4 * g), uv[g]);
+        _mm256_storeu_pd(sq.as_mut_ptr().add(4 * g), sv[g]);
+    }
+    steps
+}
+
+/// Writes into `d` the value of the running sum `d0 + w[0] + ... ` at the start of each of
+/// the [`LANES`] segments of length `seg = w.len() / LANES` (returned).
+#[inline(always)]
+fn segment_starts(d0: Dd, w: &[f64], d: &mut [f64; LANES]) -> usize {
+    let seg = w.len() / LANES;
+    let mut run = d0;
+    for l in 0..LANES {
+        d[l] = run.value();
+        let part = &w[l * seg..(l + 1) * seg];
+        let mut acc = [0.0f64; 8];
+        let full = seg - seg % 8;
+        for c in part[..full].chunks_exact(8) {
+            for j in 0..8 {
+                acc[j] += c[j];
+            }
+        }
+        let mut t = part[full..].iter().sum::<f64>();
+        for j in 0..8 {
+            t += acc[j];
+        }
+        run.add(t);
+    }
+    seg
+}
+
+/// `sum_k v(k)^2` for the doubly running `v(k) = v0 + u(0) + ... + u(k-1)`,
+/// `u(k) = u0 + w[0] + ... + w[k-1]`, segmented as in [`running_sum_sq`]: the segment start
+/// values follow from each segment's sum `W` and first moment `M = sum_r r w[r]` (about the
+/// segment start) as `U' = U + W`, `V' = V + L U + (L - 1) W - M`, in double-double.
+#[inline(always)]
+pub(crate) fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
+    let seg = w.len() / LANES;
+    let (mut u, mut v) = ([0.0f64; LANES], [0.0f64; LANES]);
+    let (mut uu, mut vv) = (u0, v0);
+    for l in 0..LANES {
+        u[l] = uu.value();
+        v[l] = vv.value();
+        let part = &w[l * seg..(l + 1) * seg];
+        let (mut sw, mut sm) = ([0.0f64; 8], [0.0f64; 8]);
+        let full = seg - seg % 8;
+        for (c, chunk) in part[..full].chunks_exact(8).enumerate() {
+            for j in 0..8 {
+                sw[j] += chunk[j];
+                sm[j] += (c * 8 + j) as f64 * chunk[j];
+            }
+        }
+        let (mut tw, mut tm) = (0.0, 0.0);
+        for (r, &x) in part.iter().enumerate().skip(full) {
+            tw += x;
+            tm += r as f64 * x;
+        }
+        for j in 0..8 {
+            tw += sw[j];
+            tm += sm[j];
+        }
+        vv.add_dd(mul_small(uu, seg as f64));
+        vv.add((seg as f64 - 1.0) * tw);
+        vv.add(-tm);
+        uu.add(tw);
+    }
+    let mut sq = [0.0f64; LANES];
+    let done = lanes_fast::<true>(w, seg, &mut v, &mut u, &mut sq);
+    for k in done..seg {
+        for l in 0..LANES {
+            let x = v[l];
+            sq[l] += x * x;
+            v[l] = x + u[l];
+            u[l] += w[l * seg + k];
+        }
+    }
+    let (mut x, mut y) = (v[LANES - 1], u[LANES - 1]);
+    let mut tail = 0.0;
+    for &d in &w[LANES * seg..] {
+        tail += x * x;
+        x += y;
+        y += d;
+    }
+    let mut s = 0.0;
+    for q in sq.chunks(4) {
+        s += (q[0] + q[1]) + (q[2] + q[3]);
+    }
+    s + tail
+}
+
+/// `c * x` for an integer `c < 2^26`, exact up to the double-double rounding (Dekker split).
+#[inline(always)]
+pub(crate) fn mul_small(x: Dd, c: f64) -> Dd {
+    let split = 134217729.0 * x.hi;
+    let h = split - (split - x.hi);
+    let l = x.hi - h;
+    let mut r = Dd::ZERO;
+    r.add(c * h);
+    r.add(c * l);
+    r.add(c * x.lo);
+    r
+}
+
