@@ -254,8 +254,11 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
     }
     let prep = Prepared::new(series, est.needs_prefix());
     let (t, e) = (ms.len(), windows.len());
-    let mut devs = vec![f64::NAN; e * t];
+    // zeroed allocations (pages first touched by the parallel writes); every entry of devs is
+    // written below
+    let mut devs = vec![0.0f64; e * t];
     let mut ns = vec![0u64; e * t];
+    let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(e);
     let (x, third, span) = term_source(est, &prep);
     let gaps = &series.gaps;
     let mut buf = (Vec::new(), Vec::new());
@@ -273,21 +276,25 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
         };
         let n_terms = prefix_est.terms(series.len(), m);
         let fast = gaps.is_none() && stride == 1;
-        if n_terms > 0 {
-            // interior term sums per window: from range sums (gap-free, stride 1) or the prefix
-            let (interior, pre): (Vec<SumN>, Option<TermPrefix>) = if fast {
-                // term ranges of the windows (empty where the window is too short for m)
-                let ranges: Vec<(usize, usize)> = windows
-                    .iter()
-                    .map(|&w| {
-                        let (p0, nw) = window_points(w, series.data_type);
-                        if m > est.max_m(nw) {
-                            return (p0, p0);
-                        }
-                        let k = if matches!(est, Estimator::Totdev) { nw.saturating_sub(2 * m) } else { est.terms(nw, m) };
-                        (p0, p0 + k)
-                    })
-                    .collect();
+        if n_terms == 0 {
+            for row in devs.chunks_mut(t) {
+                row[ti] = f64::NAN;
+            }
+        } else {
+            // term ranges of the windows: first term and count (for the strided estimators the
+            // terms are a, a + m, ...), empty where the window is too short for m
+            ranges.clear();
+            ranges.extend(windows.iter().map(|&w| {
+                let (p0, nw) = window_points(w, series.data_type);
+                if m > est.max_m(nw) {
+                    return (p0, p0);
+                }
+                // TOTVAR's interior terms are the Allan terms inside the window
+                let k = if matches!(est, Estimator::Totdev) { nw.saturating_sub(2 * m) } else { est.terms(nw, m) };
+                (p0, p0 + k)
+            }));
+            // interior term sums per window: from block sums (gap-free, stride 1) or the prefix
+            let pre = if fast {
                 let fill = |a: usize, out: &mut [f64]| {
                     if third {
                         d3_squares(x.hi, x.lo, a, m, out);
@@ -296,33 +303,29 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
                     }
                 };
                 range_sums(&ranges, n_terms, &fill, &mut work, &mut sums);
-                (ranges.iter().zip(&sums).map(|(&(a, b), &sum)| SumN { sum, n: (b - a) as u64 }).collect(), None)
+                None
             } else {
-                let pre = build_prefix(x, gaps, m, stride, third, span, n_terms, std::mem::take(&mut buf));
-                let sums = windows
-                    .par_iter()
-                    .map(|&w| {
-                        let (p0, nw) = window_points(w, series.data_type);
-                        if m > est.max_m(nw) {
-                            return SumN::default();
-                        }
-                        // TOTVAR's interior terms are the Allan terms inside the window
-                        let k = if matches!(est, Estimator::Totdev) { nw.saturating_sub(2 * m) } else { est.terms(nw, m) };
-                        pre.range(p0, k)
-                    })
-                    .collect();
-                (sums, Some(pre))
+                Some(build_prefix(x, gaps, m, stride, third, span, n_terms, std::mem::take(&mut buf)))
+            };
+            let inner = |ei: usize| -> SumN {
+                let (a, b) = ranges[ei];
+                match &pre {
+                    None => SumN { sum: sums[ei], n: (b - a) as u64 },
+                    Some(p) => p.range(a, b - a),
+                }
             };
             devs.par_chunks_mut(t)
                 .zip(ns.par_chunks_mut(t))
-                .zip(windows.par_iter().zip(interior.par_iter()))
+                .zip(windows.par_iter())
+                .enumerate()
                 .with_min_len(256)
-                .for_each_init(Vec::new, |rbuf, ((drow, nrow), (&w, &inner))| {
+                .for_each_init(Vec::new, |rbuf, (ei, ((drow, nrow), &w))| {
                     let (p0, nw) = window_points(w, series.data_type);
+                    drow[ti] = f64::NAN;
                     if m > est.max_m(nw) {
                         return;
                     }
-                    let mut s = inner;
+                    let mut s = inner(ei);
                     if matches!(est, Estimator::Totdev) {
                         let r = total_reflected_fast(prep.points(), rates.as_deref(), gaps, p0, nw, m, rbuf);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };

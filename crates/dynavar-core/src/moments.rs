@@ -71,21 +71,9 @@ impl<'a> SlidingMoments<'a> {
             }
         }
         self.r = if n > 0 { sum / n as f64 } else { 0.0 };
-        // fresh sums over the window, four lanes per power
-        let mut acc = [[0.0f64; 4]; 4];
-        let mut peak = 0.0f64;
-        for (i, &v) in w.iter().enumerate() {
-            let z = if v.is_nan() { 0.0 } else { v - self.r };
-            let z2 = z * z;
-            let j = i % 4;
-            acc[0][j] += z;
-            acc[1][j] += z2;
-            acc[2][j] += z2 * z;
-            acc[3][j] += z2 * z2;
-            peak = peak.max(z2 * z2);
-        }
-        let lane = |a: [f64; 4]| (a[0] + a[1]) + (a[2] + a[3]);
-        self.s = [lane(acc[0]), lane(acc[1]), lane(acc[2]), lane(acc[3])];
+        // fresh sums over the window
+        let (sums, _, peak) = self.range(lo, hi);
+        self.s = sums;
         self.n = n;
         self.peak4 = peak;
         self.moved = 0;
@@ -93,37 +81,56 @@ impl<'a> SlidingMoments<'a> {
         self.hi = hi;
     }
 
+    /// Power sums of `z = y - r` over `y[lo..hi]` (NaN skipped): (sums, count, largest z^4), in
+    /// four lanes so the loop is not one long dependency chain.
     #[inline]
-    fn push(&mut self, i: usize) {
-        let v = self.y[i];
-        if v.is_nan() {
-            return;
+    fn range(&self, lo: usize, hi: usize) -> ([f64; 4], usize, f64) {
+        let mut acc = [[0.0f64; 4]; 4];
+        let mut cnt = [0usize; 4];
+        let mut peak = [0.0f64; 4];
+        let w = &self.y[lo..hi];
+        let full = w.len() - w.len() % 4;
+        let mut one = |j: usize, v: f64, acc: &mut [[f64; 4]; 4]| {
+            let ok = v == v;
+            let z = if ok { v - self.r } else { 0.0 };
+            let z2 = z * z;
+            acc[0][j] += z;
+            acc[1][j] += z2;
+            acc[2][j] += z2 * z;
+            acc[3][j] += z2 * z2;
+            cnt[j] += ok as usize;
+            peak[j] = peak[j].max(z2 * z2);
+        };
+        for c in w[..full].chunks_exact(4) {
+            for j in 0..4 {
+                one(j, c[j], &mut acc);
+            }
         }
-        let z = v - self.r;
-        let z2 = z * z;
-        self.s[0] += z;
-        self.s[1] += z2;
-        self.s[2] += z2 * z;
-        self.s[3] += z2 * z2;
-        self.peak4 = self.peak4.max(z2 * z2);
-        self.n += 1;
-        self.moved += 1;
+        for &v in &w[full..] {
+            one(0, v, &mut acc);
+        }
+        let lane = |a: [f64; 4]| (a[0] + a[1]) + (a[2] + a[3]);
+        let pk = peak[0].max(peak[1]).max(peak[2].max(peak[3]));
+        ([lane(acc[0]), lane(acc[1]), lane(acc[2]), lane(acc[3])], cnt.iter().sum(), pk)
     }
 
+    /// Adds (`sign = 1`) or removes (`sign = -1`) the samples `lo..hi`.
     #[inline]
-    fn pop(&mut self, i: usize) {
-        let v = self.y[i];
-        if v.is_nan() {
+    fn shift(&mut self, lo: usize, hi: usize, sign: f64) {
+        if lo >= hi {
             return;
         }
-        let z = v - self.r;
-        let z2 = z * z;
-        self.s[0] -= z;
-        self.s[1] -= z2;
-        self.s[2] -= z2 * z;
-        self.s[3] -= z2 * z2;
-        self.n -= 1;
-        self.moved += 1;
+        let (d, n, peak) = self.range(lo, hi);
+        for k in 0..4 {
+            self.s[k] += sign * d[k];
+        }
+        if sign > 0.0 {
+            self.n += n;
+            self.peak4 = self.peak4.max(peak);
+        } else {
+            self.n -= n;
+        }
+        self.moved += n;
     }
 
     /// Moves the window to `lo..hi` and returns its kurtosis.
@@ -134,18 +141,10 @@ impl<'a> SlidingMoments<'a> {
         if overlap * 2 < len || self.n == 0 || moving > len {
             self.fresh(lo, hi);
         } else {
-            for i in self.lo..lo.min(self.hi) {
-                self.pop(i);
-            }
-            for i in lo..self.lo.min(hi) {
-                self.push(i);
-            }
-            for i in hi.max(self.lo)..self.hi {
-                self.pop(i);
-            }
-            for i in self.hi.max(lo)..hi {
-                self.push(i);
-            }
+            self.shift(self.lo, lo.min(self.hi), -1.0);
+            self.shift(lo, self.lo.min(hi), 1.0);
+            self.shift(hi.max(self.lo), self.hi, -1.0);
+            self.shift(self.hi.max(lo), hi, 1.0);
             self.lo = lo;
             self.hi = hi;
         }

@@ -11,6 +11,7 @@
 //!   window would pass the end of the record.
 
 use crate::error::{CoreError, Result};
+use rayon::prelude::*;
 use crate::moments::{kurtosis, SlidingMoments};
 
 /// One analysis window, in input samples.
@@ -46,12 +47,17 @@ pub fn fixed(rates: &[f64], lag: usize, window: usize, hop: usize) -> Result<Sch
         return Err(CoreError::invalid("hop", hop, "must be >= 1"));
     }
     let windows: Vec<Window> = (0..).map(|e| Window { start: e * hop, len: window }).take_while(|w| w.start + w.len <= n).collect();
-    let mut mom = SlidingMoments::new(rates);
+    // sliding sums per run of windows, the runs in parallel (each starts from fresh sums)
     let kurtosis = windows
-        .iter()
-        .map(|&w| {
-            let (a, b) = rate_span(w, lag);
-            mom.kurtosis(a, b)
+        .par_chunks(4096)
+        .flat_map_iter(|run| {
+            let mut mom = SlidingMoments::new(rates);
+            run.iter()
+                .map(|&w| {
+                    let (a, b) = rate_span(w, lag);
+                    mom.kurtosis(a, b)
+                })
+                .collect::<Vec<f64>>()
         })
         .collect();
     Ok(Schedule { windows, kurtosis })

@@ -250,6 +250,51 @@ pub fn finite_mean(data: &[f64]) -> f64 {
     scan_mean(data).map(|s| s.mean).unwrap_or(0.0)
 }
 
+const PREFIX_CHUNK: usize = 1 << 16;
+
+/// The angle `x_0 = 0, x_{k+1} = x_k + (y_k - mean)` of gap-free rates as double-double points
+/// (hi the rounded running sum, lo the exact rounding errors), in parallel: each chunk's local
+/// running sums, then the chunks' offsets (double-double) added to every point of the chunk.
+fn angle_parallel(y: &[f64], mean: f64) -> (Vec<f64>, Vec<f64>) {
+    use rayon::prelude::*;
+    let m = y.len();
+    let mut hi = vec![0.0f64; m + 1];
+    let mut lo = vec![0.0f64; m + 1];
+    // pass 1: local inclusive sums, written at k + 1
+    let totals: Vec<Dd> = hi[1..]
+        .par_chunks_mut(PREFIX_CHUNK)
+        .zip(lo[1..].par_chunks_mut(PREFIX_CHUNK))
+        .zip(y.par_chunks(PREFIX_CHUNK))
+        .map(|((h, l), ys)| {
+            let (mut ah, mut al) = (0.0f64, 0.0f64);
+            for ((hv, lv), &v) in h.iter_mut().zip(l.iter_mut()).zip(ys) {
+                let (dh, dl) = two_sum(v, -mean);
+                let (s, e) = two_sum(ah, dh);
+                ah = s;
+                al += e + dl;
+                *hv = ah;
+                *lv = al;
+            }
+            Dd::new(ah, al)
+        })
+        .collect();
+    let mut offsets = Vec::with_capacity(totals.len());
+    let mut run = Dd::ZERO;
+    for t in totals {
+        offsets.push(run);
+        run.add_dd(t);
+    }
+    // pass 2: each chunk shifted by its offset, exactly (the rounding of the high part goes to lo)
+    hi[1..].par_chunks_mut(PREFIX_CHUNK).zip(lo[1..].par_chunks_mut(PREFIX_CHUNK)).zip(offsets.par_iter()).skip(1).for_each(|((h, l), off)| {
+        for (hv, lv) in h.iter_mut().zip(l.iter_mut()) {
+            let (s, e) = two_sum(*hv, off.hi);
+            *hv = s;
+            *lv += e + off.lo;
+        }
+    });
+    (hi, lo)
+}
+
 impl Series {
     /// Prepares `data` sampled at `rate` Hz.
     pub fn new(data: &[f64], rate: f64, data_type: DataType) -> Result<Self> {
@@ -264,6 +309,11 @@ impl Series {
     fn from_rate(y: &[f64], tau0: f64, found: Scan) -> Self {
         let m = y.len();
         let Scan { nan, mean } = found;
+        if nan == 0 && m > PREFIX_CHUNK {
+            let (mut hi, mut lo) = angle_parallel(y, mean);
+            split_on_grid(&mut hi, &mut lo);
+            return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0 };
+        }
         let mut hi = Vec::with_capacity(m + 1);
         let mut lo = Vec::with_capacity(m + 1);
         hi.push(0.0);
@@ -373,6 +423,31 @@ impl Series {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn parallel_angle_equals_serial_double_double() {
+        // several chunks, a bias, a drift and an outlier: the chunked running sums with their
+        // offsets give the same points as one serial double-double sum
+        let n = 3 * PREFIX_CHUNK + 1234;
+        let mut y = crate::testutil::lcg_normal(n, 21);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 1e-3 * i as f64;
+        }
+        y[PREFIX_CHUNK + 7] = 1e9;
+        let mean = finite_mean(&y);
+        let (hi, lo) = angle_parallel(&y, mean);
+        let mut acc = Dd::ZERO;
+        let scale = hi.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for k in 0..=n {
+            let got = Dd { hi: hi[k], lo: lo[k] };
+            let d = got.sub(acc);
+            assert!(d.value().abs() <= 1e-28 * scale, "point {k}: {:?} vs {:?}", got, acc);
+            if k < n {
+                acc.add(y[k]);
+                acc.add(-mean);
+            }
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -229,8 +229,11 @@ fn windows_of(start: &[i64], length: &[i64]) -> Result<Vec<Window>, CoreError> {
         .collect()
 }
 
-fn surface<'py>(py: Python<'py>, out: DynamicOutput) -> (F64Array<'py>, F64Array<'py>, U64Array<'py>) {
-    (out.taus.into_pyarray(py), out.devs.into_pyarray(py), out.ns.into_pyarray(py))
+/// The surface as numpy arrays; the counts as int64 (the package's integer type), converted in
+/// place (same size and alignment, so the allocation is reused).
+fn surface<'py>(py: Python<'py>, out: DynamicOutput) -> (F64Array<'py>, F64Array<'py>, Bound<'py, PyArray1<i64>>) {
+    let ns: Vec<i64> = out.ns.into_iter().map(|v| i64::try_from(v).unwrap_or(i64::MAX)).collect();
+    (out.taus.into_pyarray(py), out.devs.into_pyarray(py), ns.into_pyarray(py))
 }
 
 /// dynamic_eval(data, rate, data_type, estimator, start, length, ms, progress=None, direct=False)
@@ -249,7 +252,7 @@ fn dynamic_eval<'py>(
     ms: Vec<usize>,
     progress: Option<Py<PyAny>>,
     direct: bool,
-) -> PyResult<(F64Array<'py>, F64Array<'py>, U64Array<'py>)> {
+) -> PyResult<(F64Array<'py>, F64Array<'py>, Bound<'py, PyArray1<i64>>)> {
     let x = data.as_slice()?;
     let (st, ln) = (start.as_slice()?, length.as_slice()?);
     let raised: Mutex<Option<PyErr>> = Mutex::new(None);
