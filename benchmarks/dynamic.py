@@ -4,7 +4,8 @@ allantools has no dynamic estimator, so the way to get a DAVAR/K-DTVAR surface w
 call per window. That loop is timed on an evenly spaced subset of the windows (the per-window
 cost is steady) and scaled to all of them; the script prints both the subset and the scaled
 time, the ratio, and dynavar's peak memory (kernel VmHWM, in a fresh subprocess) against the
-output's size and the input's.
+output's size and the input's. dynavar is timed as the best of three calls, and its first call
+in the process is printed too (fresh memory costs ~0.6 ms per MB in page faults here).
 
     python benchmarks/dynamic.py
     python benchmarks/dynamic.py --subset 200
@@ -41,11 +42,14 @@ y[n // 5 : 2 * n // 5] *= 2.0   # a change of noise level, so the adaptive windo
 fn = getattr(dynavar, case)
 fn(y[:200_000], **{**kwargs, **({"window": 4000} if case == "davar" else {"min_window": 1000, "max_window": 8000})})
 base = status("VmRSS")
-t = time.perf_counter()
-r = fn(y, **kwargs)
-dt = time.perf_counter() - t
-peak = status("VmHWM")
-out = dict(seconds=dt, extra=max(0, peak - base), input=y.nbytes, output=r.devs.nbytes + r.ns.nbytes,
+times = []
+for _ in range(3):
+    t = time.perf_counter()
+    r = fn(y, **kwargs)
+    times.append(time.perf_counter() - t)
+    if len(times) == 1:
+        peak = status("VmHWM")
+out = dict(seconds=min(times), first=times[0], extra=max(0, peak - base), input=y.nbytes, output=r.devs.nbytes + r.ns.nbytes,
            epochs=len(r.epochs), taus=len(r.taus), start=r.start.tolist(), length=r.length.tolist(),
            estimator=r.estimator, taus_s=r.taus.tolist())
 print(json.dumps(out))
@@ -60,7 +64,7 @@ def main(argv=None):
     import allantools
 
     print(f"# machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
-    print(f"{'case':<7} {'N':>9} {'epochs':>7} {'taus':>5} {'dynavar s':>10} {'allantools s (subset)':>22} "
+    print(f"{'case':<7} {'N':>9} {'epochs':>7} {'taus':>5} {'dynavar s':>10} {'(first)':>8} {'allantools s (subset)':>22} "
           f"{'allantools s (all, scaled)':>27} {'ratio':>9} {'peak mem / output':>18} {'peak mem / input':>17}")
     for case in args.cases:
         c = CASES[case]
@@ -77,7 +81,7 @@ def main(argv=None):
             fn(y[s : s + l], rate=1.0, data_type="freq", taus=d["taus_s"])
         sub = time.perf_counter() - t
         scaled = sub * d["epochs"] / len(idx)
-        print(f"{case:<7} {c['n']:>9} {d['epochs']:>7} {d['taus']:>5} {d['seconds']:>10.3f} {sub:>22.2f} "
+        print(f"{case:<7} {c['n']:>9} {d['epochs']:>7} {d['taus']:>5} {d['seconds']:>10.3f} {d['first']:>8.3f} {sub:>22.2f} "
               f"{scaled:>27.1f} {scaled / d['seconds']:>8.0f}x {d['extra'] / d['output']:>17.2f}x {d['extra'] / d['input']:>16.2f}x",
               flush=True)
 

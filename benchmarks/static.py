@@ -2,8 +2,11 @@
 
 Each (library, estimator, N) runs in a fresh subprocess so that its peak memory can be read
 from the kernel (VmHWM) without the other runs' allocations; the input is white rate noise
-with octave taus. Prints times, the speed ratio allantools/dynavar, and the extra peak memory
-of the call in units of the input array's size.
+with octave taus. Each library is timed as the best of `--repeat` calls (at N >= 1e7
+allantools gets two), and dynavar's first call in the process is printed as well: on this
+machine fresh memory costs ~0.6 ms per MB in page faults, which a first call pays. Prints
+times, the speed ratio allantools/dynavar (best against best), and the extra peak memory of
+the call in units of the input array's size.
 
     python benchmarks/static.py            # N = 1e5, 1e6, 1e7
     python benchmarks/static.py --sizes 100000 1000000 --repeat 3
@@ -37,13 +40,13 @@ else:
 fn = getattr(mod, name)
 fn(y[:1000], rate=1.0, data_type="freq", taus="octave")  # import and warm-up
 base = status("VmRSS")
-best = float("inf")
+times = []
 for _ in range(repeat):
     t = time.perf_counter()
     fn(y, rate=1.0, data_type="freq", taus="octave")
-    best = min(best, time.perf_counter() - t)
+    times.append(time.perf_counter() - t)
 peak = status("VmHWM")
-print(json.dumps({"seconds": best, "extra_bytes": max(0, peak - base), "input_bytes": y.nbytes}))
+print(json.dumps({"seconds": min(times), "first": times[0], "extra_bytes": max(0, peak - base), "input_bytes": y.nbytes}))
 """
 
 
@@ -61,14 +64,13 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
-    print(f"{'estimator':<8} {'N':>10} {'dynavar s':>10} {'allantools s':>13} {'ratio':>8} {'dynavar mem':>12} {'allantools mem':>15}")
+    print(f"{'estimator':<8} {'N':>10} {'dynavar s':>10} {'(first call)':>12} {'allantools s':>13} {'ratio':>8} {'dynavar mem':>12} {'allantools mem':>15}")
     for name in args.estimators:
         for n in args.sizes:
-            rep = args.repeat if n <= 1_000_000 else 1
-            d = run("dynavar", name, n, rep)
-            a = run("allantools", name, n, rep)
+            d = run("dynavar", name, n, args.repeat)
+            a = run("allantools", name, n, args.repeat if n < 10_000_000 else min(2, args.repeat))
             print(
-                f"{name:<8} {n:>10} {d['seconds']:>10.4f} {a['seconds']:>13.4f} {a['seconds'] / d['seconds']:>7.1f}x"
+                f"{name:<8} {n:>10} {d['seconds']:>10.4f} {d['first']:>12.4f} {a['seconds']:>13.4f} {a['seconds'] / d['seconds']:>7.1f}x"
                 f" {d['extra_bytes'] / d['input_bytes']:>11.1f}x {a['extra_bytes'] / a['input_bytes']:>14.1f}x",
                 flush=True,
             )

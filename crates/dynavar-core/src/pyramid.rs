@@ -160,7 +160,23 @@ wide_fn!(tile = tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32
 #[allow(clippy::too_many_arguments)]
 fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, head: usize, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut {
     let m_samples = y.len();
-    let len = (TILE + HALO).min(m_samples - a);
+    // samples each level must still provide for the levels above it: TILE + (reach of the top
+    // level's terms) + the doublings in between
+    let reach = |j: u32| -> usize {
+        let top_m = 1usize << top;
+        let term = match k {
+            Kind::Allan => top_m,
+            Kind::Hadamard => 2 * top_m,
+            Kind::Modified => top_m,
+        };
+        let mut need = TILE + term;
+        for l in (j + 1..=top).rev() {
+            need += if k == Kind::Modified { 2 << (l - 1) } else { 1 << (l - 1) };
+        }
+        need
+    };
+    // what the lowest level needs (its reach and the values its terms and update read)
+    let len = (reach(0) + 2).min(TILE + HALO).min(m_samples - a);
     s.clear();
     s.extend(y[a..a + len].iter().map(|v| v - mean));
     let own = TILE.min(m_samples - a);
@@ -191,30 +207,35 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
     let mut valid_s = len;
     let mut valid_t = len;
     let mut next = 0;
-    // samples each level must still provide for the levels above it: TILE + (reach of the top
-    // level's terms) + the doublings in between
-    let reach = |j: u32| -> usize {
-        let top_m = 1usize << top;
-        let term = match k {
-            Kind::Allan => top_m,
-            Kind::Hadamard => 2 * top_m,
-            Kind::Modified => top_m,
-        };
-        let mut need = TILE + term;
-        for l in (j + 1..=top).rev() {
-            need += if k == Kind::Modified { 2 << (l - 1) } else { 1 << (l - 1) };
-        }
-        need
+    let cnt_at = |j: u32| {
+        let n_pos = positions(k, m_samples, 1usize << j);
+        if n_pos > a { (n_pos - a).min(TILE) } else { 0 }
     };
-    for j in 0..=top {
+    let mut j = 0;
+    while j <= top {
         let m = 1usize << j;
-        let wanted = next < small.len() && small[next].0 == j;
-        let cnt = if wanted {
-            let n_pos = positions(k, m_samples, m);
-            if n_pos > a { (n_pos - a).min(TILE) } else { 0 }
-        } else {
-            0
-        };
+        let wanted = |j: u32| next < small.len() && small[next].0 == j;
+        if k == Kind::Allan && j < top {
+            // two levels per pass: the terms at m and 2m and the level 4m from S_m alone
+            let (w1, c1) = if wanted(j) { (true, cnt_at(j)) } else { (false, 0) };
+            let after = next + usize::from(w1);
+            let w2 = after < small.len() && small[after].0 == j + 1;
+            let c2 = if w2 { cnt_at(j + 1) } else { 0 };
+            let u = if j + 1 < top { valid_s.saturating_sub(3 * m).min(reach(j + 1)) } else { 0 };
+            let (s1, s2) = allan_pair(s, m, c1, c2, u);
+            valid_s = u;
+            if w1 {
+                sums[next] = s1;
+                next += 1;
+            }
+            if w2 {
+                sums[next] = s2;
+                next += 1;
+            }
+            j += 2;
+            continue;
+        }
+        let cnt = if wanted(j) { cnt_at(j) } else { 0 };
         // the next level is only needed below the top; it is built in place while the terms
         // read the same values
         let upto = |valid: usize, reads: usize| if j < top { valid.saturating_sub(reads * m).min(reach(j)) } else { 0 };
@@ -236,12 +257,94 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
                 level::<2>(t, m, cnt, u)
             }
         };
-        if wanted {
+        if wanted(j) {
             sums[next] = sum;
             next += 1;
         }
+        j += 1;
     }
     TileOut { sums, blocks, moments, heads }
+}
+
+/// Two Allan levels in one pass, in place: from `b = S_m`, the squared terms
+/// `S_m(q+m) - S_m(q)` for `q < c1` and `S_2m(q+2m) - S_2m(q)` for `q < c2`, and
+/// `S_4m(q) = S_2m(q) + S_2m(q+2m)` for `q < upto`, with `S_2m(q) = S_m(q) + S_m(q+m)`: the same
+/// additions, in the same order, as two passes of [`level`]. The range is cut where `c1`, `c2`
+/// and `upto` fall, so each piece runs one fixed kernel.
+#[inline(always)]
+fn allan_pair(b: &mut [f64], m: usize, c1: usize, c2: usize, upto: usize) -> (f64, f64) {
+    let mut cuts = [c1, c2, upto];
+    cuts.sort_unstable();
+    let mut acc = ([0.0f64; 16], [0.0f64; 16]);
+    let mut q = 0;
+    for end in cuts {
+        if end > q {
+            match (q < c1, q < c2, q < upto) {
+                (true, true, true) => pair_run::<true, true, true>(b, m, q, end, &mut acc),
+                (true, true, false) => pair_run::<true, true, false>(b, m, q, end, &mut acc),
+                (true, false, true) => pair_run::<true, false, true>(b, m, q, end, &mut acc),
+                (true, false, false) => pair_run::<true, false, false>(b, m, q, end, &mut acc),
+                (false, true, true) => pair_run::<false, true, true>(b, m, q, end, &mut acc),
+                (false, true, false) => pair_run::<false, true, false>(b, m, q, end, &mut acc),
+                (false, false, true) => pair_run::<false, false, true>(b, m, q, end, &mut acc),
+                (false, false, false) => {}
+            }
+            q = end;
+        }
+    }
+    let total = |a: &[f64; 16]| a.chunks(4).fold(0.0, |s, v| s + ((v[0] + v[1]) + (v[2] + v[3])));
+    (total(&acc.0), total(&acc.1))
+}
+
+#[inline(always)]
+fn pair_run<const T1: bool, const T2: bool, const U: bool>(b: &mut [f64], m: usize, lo: usize, hi: usize, acc: &mut ([f64; 16], [f64; 16])) {
+    const W: usize = 16;
+    let far = T2 || U;
+    let mut q = lo;
+    while q + W <= hi {
+        let x0: [f64; W] = b[q..q + W].try_into().expect("block");
+        let x1: [f64; W] = b[q + m..q + m + W].try_into().expect("block");
+        let (x2, x3): ([f64; W], [f64; W]) = if far {
+            (b[q + 2 * m..q + 2 * m + W].try_into().expect("block"), b[q + 3 * m..q + 3 * m + W].try_into().expect("block"))
+        } else {
+            (x0, x0)
+        };
+        let mut o = [0.0f64; W];
+        for l in 0..W {
+            if T1 {
+                let d = x1[l] - x0[l];
+                acc.0[l] += d * d;
+            }
+            let s0 = x0[l] + x1[l];
+            let s2 = x2[l] + x3[l];
+            if T2 {
+                let d = s2 - s0;
+                acc.1[l] += d * d;
+            }
+            o[l] = s0 + s2;
+        }
+        if U {
+            b[q..q + W].copy_from_slice(&o);
+        }
+        q += W;
+    }
+    for q in q..hi {
+        if T1 {
+            let d = b[q + m] - b[q];
+            acc.0[0] += d * d;
+        }
+        if far {
+            let s0 = b[q] + b[q + m];
+            let s2 = b[q + 2 * m] + b[q + 3 * m];
+            if T2 {
+                let d = s2 - s0;
+                acc.1[0] += d * d;
+            }
+            if U {
+                b[q] = s0 + s2;
+            }
+        }
+    }
 }
 
 /// One pyramid level in place, for `q` ascending: the squared terms at factor `m` for
