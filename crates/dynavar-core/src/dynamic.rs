@@ -3,14 +3,18 @@
 //! **Fast path** (ALGORITHMS.md section 3). For one averaging factor m, every estimator's
 //! numerator is a sum of per-position terms `t_i` (`d2(i,m)^2`, `d3(i,m)^2`, or `d3` of the
 //! prefix sums for MVAR), so with the prefix sums `Q[j] = sum_{i<j} t_i` the numerator of any
-//! window is `Q[b] - Q[a]`: O(1) per epoch and tau whatever the window length and hop. The
-//! non-overlapping estimators use the strided prefix `Q[j+m] = Q[j] + t_j`. TOTVAR adds the
-//! ~2m terms that touch the window's own mirror images, computed directly, so an epoch costs
-//! O(length), not O(length x taus).
+//! window is `Q[b] - Q[a]`: O(1) per epoch and tau whatever the window length and hop. On
+//! gap-free records the stride-1 estimators keep `Q` only at every 32nd position (block sums of
+//! the terms, [`range_sums`]) and add each window's partial first and last blocks from the terms
+//! themselves; with gaps, and for the non-overlapping estimators (strided prefix
+//! `Q[j+m] = Q[j] + t_j`), `Q` is kept at every position. TOTVAR adds the ~2m terms that touch
+//! the window's own mirror images, run along the rates by increments
+//! ([`crate::kernels::total_reflected_fast`]), so an epoch costs O(length), not O(length x taus).
 //!
 //! Numerics: the terms are exact squares of exact differences (see [`crate::series`]), and `Q`
-//! is a double-double sum kept per chunk with double-double chunk offsets, so `Q[b] - Q[a]`
-//! carries no trace of a huge term (an outlier, a step) outside `[a, b)`.
+//! is a double-double sum (per chunk with double-double chunk offsets, or over the blocks), so
+//! a window's sum contains exactly its own terms: no trace of a huge term (an outlier, a step)
+//! outside `[a, b)`.
 //!
 //! **Direct path** ([`evaluate_direct`]): each window's slice prepared and run through the static
 //! estimator on its own; the reference the fast path is tested against.

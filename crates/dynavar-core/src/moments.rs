@@ -91,7 +91,7 @@ impl<'a> SlidingMoments<'a> {
         let w = &self.y[lo..hi];
         let full = w.len() - w.len() % 4;
         let mut one = |j: usize, v: f64, acc: &mut [[f64; 4]; 4]| {
-            let ok = v == v;
+            let ok = !v.is_nan();
             let z = if ok { v - self.r } else { 0.0 };
             let z2 = z * z;
             acc[0][j] += z;

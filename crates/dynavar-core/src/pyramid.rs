@@ -10,17 +10,22 @@
 //! * and the levels double: `S_2m(i) = S_m(i) + S_m(i + m)`,
 //!   `T_2m(i) = T_m(i) + 2 T_m(i + m) + T_m(i + 2m)`.
 //!
-//! **Small factors** (m <= 2^14) are computed level by level inside tiles of 2^15 output
-//! positions (with a halo of 2^16 samples), so all of them come from one pass over the input,
-//! out of the L2 cache. **Large factors** slide a running term along each tile,
+//! **Small factors** (m <= 2^14) are computed level by level inside tiles of 2^17 output
+//! positions (with a halo of up to 2^16 samples), so all of them come from one pass over the
+//! input, out of the L2 cache; each level is built in place while its terms read the same
+//! values, and the Allan levels go two at a time (`S_4m` straight from `S_m`). **Large
+//! factors** run a term along each block of 2^14 positions,
 //! `d2(i+1) = d2(i) + z_{i+2m} - 2 z_{i+m} + z_i` (the MVAR inner sum with one more running
-//! level), started at each tile from exact block sums (and first moments, for the triangle sums)
-//! and carried with error-free additions, so no rounding crosses a tile.
+//! level), started at every block from exact block sums (and first moments, for the triangle
+//! sums) and carried as segmented running sums ([`crate::running`]), so no rounding crosses a
+//! block; one task takes one block at every large factor, so the input chunks that several
+//! factors read are fetched once. TOTVAR's mirror-image terms at both ends run the same way
+//! ([`total_edges_all`]), their block sums taken from the same tile pass.
 //!
 //! Block sums are local: a large value (an outlier, a step) only enters the terms that contain
 //! it, and the bias is removed before anything is summed. The results agree with the exact
-//! angle-based kernels to about 1e-13 relative on white noise (see the tests); the dynamic engine
-//! keeps the exact kernels.
+//! angle-based kernels to about 1e-13 relative (see the tests, with a bias, a drift and an
+//! outlier); the dynamic engine keeps the exact kernels for its interior terms.
 
 use crate::dd::{two_sum, Dd};
 use crate::estimator::Estimator;
@@ -429,7 +434,7 @@ fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usiz
             let have = if a + 3 * m < n { (n - a - 3 * m).min(last) } else { 0 };
             let (z0, z1, z2, z3) = (&z[a..a + have], &z[a + m..a + m + have], &z[a + 2 * m..a + 2 * m + have], &z[a + 3 * m..a + 3 * m + have]);
             for q in 0..have {
-                w[q] = ((z3[q] - z0[q]) + 3.0 * (z1[q] - z2[q])) as f64;
+                w[q] = (z3[q] - z0[q]) + 3.0 * (z1[q] - z2[q]);
             }
             w[have..last].fill(0.0);
         }
@@ -769,6 +774,23 @@ mod tests {
             let want = crate::kernels::total_reflected(x, &s.gaps, 0, s.len(), m);
             assert_eq!(g.n, want.n, "m={m}");
             assert!((g.sum - want.sum).abs() <= 1e-11 * want.sum, "m={m}: {} vs {}", g.sum, want.sum);
+        }
+    }
+
+    #[test]
+    fn allan_pair_equals_two_single_levels() {
+        let base: Vec<f64> = lcg_normal(5000, 4).iter().map(|v| v + 1e3).collect();
+        for m in [1usize, 2, 8, 64] {
+            for (c1, c2, upto) in [(1000, 900, 1200), (1200, 1300, 700), (0, 1000, 1000), (1000, 0, 0), (37, 1001, 555)] {
+                let mut a = base.clone();
+                let (s1, s2) = allan_pair(&mut a, m, c1, c2, upto);
+                let mut b = base.clone();
+                let r1 = level::<0>(&mut b, m, c1, upto.max(c2) + 2 * m);
+                let r2 = level::<0>(&mut b, 2 * m, c2, upto);
+                assert_eq!(&a[..upto], &b[..upto], "m={m}: the level 4m differs");
+                assert!((s1 - r1).abs() <= 1e-13 * r1.max(1e-300), "m={m}: {s1} vs {r1}");
+                assert!((s2 - r2).abs() <= 1e-13 * r2.max(1e-300), "m={m}: {s2} vs {r2}");
+            }
         }
     }
 

@@ -21,10 +21,16 @@ const LANES: usize = 16;
 /// with the segment). The lanes run side by side, so no dependency chain limits the loop.
 #[inline(always)]
 pub fn running_sum_sq(d0: Dd, w: &[f64]) -> f64 {
+    running_sum_sq_with(d0, w, true)
+}
+
+/// [`running_sum_sq`], with (`fast`) or without the AVX2 lane loop.
+#[inline(always)]
+fn running_sum_sq_with(d0: Dd, w: &[f64], fast: bool) -> f64 {
     let mut d = [0.0f64; LANES];
     let seg = segment_starts(d0, w, &mut d);
     let mut sq = [0.0f64; LANES];
-    let done = lanes_fast::<false>(w, seg, &mut d, &mut [0.0; LANES], &mut sq);
+    let done = if fast { lanes_fast::<false>(w, seg, &mut d, &mut [0.0; LANES], &mut sq) } else { 0 };
     for k in done..seg {
         for l in 0..LANES {
             let v = d[l];
@@ -150,6 +156,12 @@ fn segment_starts(d0: Dd, w: &[f64], d: &mut [f64; LANES]) -> usize {
 /// segment start) as `U' = U + W`, `V' = V + L U + (L - 1) W - M`, in double-double.
 #[inline(always)]
 pub(crate) fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
+    running2_sum_sq_with(u0, v0, w, true)
+}
+
+/// [`running2_sum_sq`], with (`fast`) or without the AVX2 lane loop.
+#[inline(always)]
+fn running2_sum_sq_with(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
     let seg = w.len() / LANES;
     let (mut u, mut v) = ([0.0f64; LANES], [0.0f64; LANES]);
     let (mut uu, mut vv) = (u0, v0);
@@ -180,7 +192,7 @@ pub(crate) fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
         uu.add(tw);
     }
     let mut sq = [0.0f64; LANES];
-    let done = lanes_fast::<true>(w, seg, &mut v, &mut u, &mut sq);
+    let done = if fast { lanes_fast::<true>(w, seg, &mut v, &mut u, &mut sq) } else { 0 };
     for k in done..seg {
         for l in 0..LANES {
             let x = v[l];
@@ -216,3 +228,43 @@ pub(crate) fn mul_small(x: Dd, c: f64) -> Dd {
     r
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::lcg_normal;
+
+    /// Direct double-double reference of both running forms.
+    fn reference(u0: f64, v0: f64, w: &[f64]) -> (f64, f64) {
+        let (mut d, mut u, mut v) = (Dd { hi: u0, lo: 0.0 }, Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 });
+        let (mut s1, mut s2) = (Dd::ZERO, Dd::ZERO);
+        for &x in w {
+            s1.add(d.value() * d.value());
+            d.add(x);
+            s2.add(v.value() * v.value());
+            v.add_dd(u);
+            u.add(x);
+        }
+        (s1.value(), s2.value())
+    }
+
+    #[test]
+    fn lanes_equal_scalar_and_reference() {
+        for len in [1usize, 15, 16, 17, 63, 64, 100, 1000, 4099, 16384] {
+            let mut w = lcg_normal(len, len as u64);
+            if len > 100 {
+                w[len / 3] = 1e6; // a jump that stays
+            }
+            let (u0, v0) = (3.5, -1e3);
+            let a = running_sum_sq_with(Dd { hi: u0, lo: 0.0 }, &w, true);
+            let b = running_sum_sq_with(Dd { hi: u0, lo: 0.0 }, &w, false);
+            assert_eq!(a.to_bits(), b.to_bits(), "len {len}: the AVX2 lanes and the scalar loop differ");
+            let c = running2_sum_sq_with(Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 }, &w, true);
+            let d = running2_sum_sq_with(Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 }, &w, false);
+            assert_eq!(c.to_bits(), d.to_bits(), "len {len}: double form differs");
+            let (r1, r2) = reference(u0, v0, &w);
+            assert!((a - r1).abs() <= 1e-12 * r1, "len {len}: {a} vs {r1}");
+            assert!((c - r2).abs() <= 1e-12 * r2, "len {len}: {c} vs {r2}");
+        }
+    }
+}

@@ -173,14 +173,14 @@ fn scan_block_body(data: &[f64]) -> (Dd, usize, bool) {
         for c in run[..full].chunks_exact(8) {
             for j in 0..8 {
                 let v = c[j];
-                let ok = v == v;
+                let ok = !v.is_nan();
                 acc[j] += if ok { v } else { 0.0 };
                 cnt[j] += ok as u32;
                 big[j] |= v.abs() == f64::INFINITY;
             }
         }
         for &v in &run[full..] {
-            let ok = v == v;
+            let ok = !v.is_nan();
             acc[0] += if ok { v } else { 0.0 };
             cnt[0] += ok as u32;
             big[0] |= v.abs() == f64::INFINITY;
