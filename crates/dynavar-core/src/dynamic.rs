@@ -250,6 +250,18 @@ fn window_points(w: Window, dt: DataType) -> (usize, usize) {
 /// The fast path. `progress(done, total)` is called from the calling thread after each tau;
 /// returning false stops the run with [`CoreError::Cancelled`].
 pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
+    evaluate_with(series, None, est, ms, windows, progress)
+}
+
+/// [`evaluate`], given the rate samples the series was made from (`raw`, for rate data): the
+/// TOTVAR mirror terms then run along them (less the series' offset) instead of a rate array
+/// derived from the points, which saves an array of the record's length.
+pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
+    if let Some(r) = raw {
+        if series.data_type != DataType::Rate || r.len() != series.n_input {
+            return Err(CoreError::invalid("raw", r.len(), "must be the rate samples the series was made from"));
+        }
+    }
     let n_in = series.n_input;
     for w in windows {
         if w.start + w.len > n_in || w.len == 0 {
@@ -268,7 +280,15 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
     let mut buf = (Vec::new(), Vec::new());
     let (mut work, mut sums) = (RangeWork::default(), Vec::new());
     // TOTVAR's mirror terms run along the rates (one array of the record's length)
-    let rates = (est == Estimator::Totdev && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M)).then(|| crate::kernels::rates(prep.points()));
+    let want_rates = est == Estimator::Totdev && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M);
+    let derived = (want_rates && raw.is_none()).then(|| crate::kernels::rates(prep.points()));
+    let rates: Option<(&[f64], f64)> = if !want_rates {
+        None
+    } else if let Some(r) = raw {
+        Some((r, series.offset))
+    } else {
+        derived.as_deref().map(|z| (z, 0.0))
+    };
     for (ti, &m) in ms.iter().enumerate() {
         let stride = if matches!(est, Estimator::Adev | Estimator::Hdev) { m } else { 1 };
         // the prefix runs over every term position: TOTVAR's interior terms are the Allan terms,
@@ -331,7 +351,7 @@ pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window
                     }
                     let mut s = inner(ei);
                     if matches!(est, Estimator::Totdev) {
-                        let r = total_reflected_fast(prep.points(), rates.as_deref(), gaps, p0, nw, m, rbuf);
+                        let r = total_reflected_fast(prep.points(), rates, gaps, p0, nw, m, rbuf);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };
                     }
                     if s.n >= 2 {
@@ -437,6 +457,22 @@ mod tests {
             let direct = evaluate_direct(&y, 1.0, DataType::Rate, est, &ms, &sched.windows).unwrap();
             close(&fast, &direct, 1e-12);
         }
+    }
+
+    #[test]
+    fn raw_rates_give_the_same_mirror_terms() {
+        let mut y = lcg_normal(20_000, 7);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 1e-3 * i as f64;
+        }
+        let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
+        let sched = fixed(&y, 0, 4000, 250).unwrap();
+        let ms = [1usize, 64, 128, 256, 1000];
+        let a = evaluate(&s, Estimator::Totdev, &ms, &sched.windows, &|_, _| true).unwrap();
+        let b = evaluate_with(&s, Some(&y), Estimator::Totdev, &ms, &sched.windows, &|_, _| true).unwrap();
+        close(&a, &b, 1e-12);
+        let direct = evaluate_direct(&y, 1.0, DataType::Rate, Estimator::Totdev, &ms, &sched.windows).unwrap();
+        close(&b, &direct, 1e-12);
     }
 
     #[test]

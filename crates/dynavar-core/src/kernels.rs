@@ -422,7 +422,7 @@ pub const RUNNING_MIN_M: usize = 128;
 /// term of each end is formed exactly and the rest run as segmented sums
 /// ([`crate::running::running_sum_sq`]). `buf` holds at least `m - 1` values.
 #[inline(always)]
-fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
     let k = m - 1;
     let first = |x0: usize, r: usize, j: usize, p: usize| -> f64 {
         let (x2h, x2l) = (2.0 * h[x0], 2.0 * l[x0]);
@@ -434,7 +434,7 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize,
     {
         let (a, b, c) = (&z[off + m + 1..off + m + 1 + last], &z[off + 1..off + 1 + last], &z[off + m - 1 - last..off + m - 1]);
         for j in 0..last {
-            w[j] = (a[j] - 2.0 * b[j]) + c[last - 1 - j];
+            w[j] = ((a[j] - mean) - 2.0 * (b[j] - mean)) + (c[last - 1 - j] - mean);
         }
     }
     w[last] = 0.0;
@@ -444,7 +444,7 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize,
     {
         let (a, b, c) = (&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
         for j in 0..last {
-            w[j] = (a[last - 1 - j] - 2.0 * b[j]) + c[j];
+            w[j] = ((a[last - 1 - j] - mean) - 2.0 * (b[j] - mean)) + (c[j] - mean);
         }
     }
     w[last] = 0.0;
@@ -453,19 +453,20 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize,
     left + right
 }
 
-fn reflected_running(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+fn reflected_running(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             #[target_feature(enable = "avx2")]
-            unsafe fn wide(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
-                reflected_running_body(h, l, z, off, n, m, buf)
+            #[allow(clippy::too_many_arguments)]
+            unsafe fn wide(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+                reflected_running_body(h, l, z, mean, off, n, m, buf)
             }
             // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { wide(h, l, z, off, n, m, buf) };
+            return unsafe { wide(h, l, z, mean, off, n, m, buf) };
         }
     }
-    reflected_running_body(h, l, z, off, n, m, buf)
+    reflected_running_body(h, l, z, mean, off, n, m, buf)
 }
 
 /// The rates between consecutive points, `z_k = x_{k+1} - x_k` (the high parts lie on one grid,
@@ -474,17 +475,18 @@ pub fn rates(x: Points<'_>) -> Vec<f64> {
     x.hi.windows(2).zip(x.lo.windows(2)).map(|(h, l)| (h[1] - h[0]) + (l[1] - l[0])).collect()
 }
 
-/// [`total_reflected`] with the gap-free fast paths where they apply: given the [`rates`] and
-/// from `RUNNING_MIN_M` on, by running increments (`buf` is grown to `m` as needed), else term
-/// by term.
-pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
+/// [`total_reflected`] with the gap-free fast paths where they apply: given the rates (`(z, c)`:
+/// `z_k - c` are the rates between the points, as from [`rates`] with `c = 0` or the raw rate
+/// samples with the removed mean) and from `RUNNING_MIN_M` on, by running increments (`buf` is
+/// grown to `m` as needed), else term by term.
+pub fn total_reflected_fast(x: Points<'_>, rates: Option<(&[f64], f64)>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
     if gaps.is_none() && n >= 3 && 2 * m <= n - 1 {
         let cnt = 2 * (m - 1);
-        if let (Some(z), true) = (rates, m >= RUNNING_MIN_M) {
+        if let (Some((z, c)), true) = (rates, m >= RUNNING_MIN_M) {
             if buf.len() < m {
                 buf.resize(m, 0.0);
             }
-            return SumN { sum: reflected_running(x.hi, x.lo, z, off, n, m, buf), n: cnt as u64 };
+            return SumN { sum: reflected_running(x.hi, x.lo, z, c, off, n, m, buf), n: cnt as u64 };
         }
         return SumN { sum: reflected_block(x.hi, x.lo, off, n, m), n: cnt as u64 };
     }
@@ -538,7 +540,7 @@ mod tests {
                     continue;
                 }
                 let z = rates(x);
-                let a = total_reflected_fast(x, Some(&z), &s.gaps, off, n, m, &mut Vec::new());
+                let a = total_reflected_fast(x, Some((&z, 0.0)), &s.gaps, off, n, m, &mut Vec::new());
                 let b = total_reflected(x, &s.gaps, off, n, m);
                 assert_eq!(a.n, b.n);
                 assert!((a.sum - b.sum).abs() <= 1e-12 * b.sum.max(1e-300), "off={off} n={n} m={m}");

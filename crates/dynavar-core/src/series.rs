@@ -110,6 +110,9 @@ pub struct Series {
     /// Multiplier turning `sum(d2^2) / (2 m^2 n)` into a variance in the data's rate unit squared:
     /// 1 for rate data (points are in rate x samples), `1/tau0^2` for angle data.
     pub unit2: f64,
+    /// The constant removed from rate samples before they were summed (the finite mean; 0 for
+    /// angle data).
+    pub offset: f64,
 }
 
 /// Re-splits exact values `hi[p] + lo[p]` so that every `hi[p]` is a multiple of one power of
@@ -312,7 +315,7 @@ impl Series {
         if nan == 0 && m > PREFIX_CHUNK {
             let (mut hi, mut lo) = angle_parallel(y, mean);
             split_on_grid(&mut hi, &mut lo);
-            return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0 };
+            return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean };
         }
         let mut hi = Vec::with_capacity(m + 1);
         let mut lo = Vec::with_capacity(m + 1);
@@ -343,7 +346,7 @@ impl Series {
         }
         split_on_grid(&mut hi, &mut lo);
         let gaps = if nan > 0 { Gaps::Rate(counts) } else { Gaps::None };
-        Series { hi, lo, gaps, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0 }
+        Series { hi, lo, gaps, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean }
     }
 
     fn from_angle(x: &[f64], tau0: f64, nan: usize) -> Self {
@@ -379,6 +382,7 @@ impl Series {
             data_type: DataType::Angle,
             n_input: n,
             unit2: 1.0 / (tau0 * tau0),
+            offset: 0.0,
         }
     }
 

@@ -5,7 +5,7 @@
 //! the core is caught at the boundary and raised as `dynavar.InternalError`, never unwinding
 //! into the interpreter.
 
-use dynavar_core::dynamic::{evaluate as dyn_evaluate, evaluate_direct, DynamicOutput};
+use dynavar_core::dynamic::{evaluate_direct, evaluate_with, DynamicOutput};
 use dynavar_core::noise_id::identify;
 use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed, kurtosis_input, Adaptive, Schedule, Window};
 use std::sync::Mutex;
@@ -281,7 +281,8 @@ fn dynamic_eval<'py>(
                 }
             })
         };
-        dyn_evaluate(&series, est, &ms, &windows, &tick)
+        let raw = (dt == DataType::Rate).then_some(x);
+        evaluate_with(&series, raw, est, &ms, &windows, &tick)
     });
     if let Some(e) = raised.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e);
