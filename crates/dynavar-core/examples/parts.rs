@@ -29,11 +29,11 @@ fn main() {
     best("mean", || dynavar_core::series::finite_mean(&y));
     let small: Vec<usize> = (0..=14).map(|j| 1usize << j).collect();
     let large: Vec<usize> = (15..=22).map(|j| 1usize << j).collect();
-    best("oadev m=1", || pyramid::sums(&y, mean, Estimator::Oadev, &[1]));
-    best("oadev m<=16", || pyramid::sums(&y, mean, Estimator::Oadev, &[1, 2, 4, 8, 16]));
+    best("oadev m=1", || pyramid::sums(&y, mean, Estimator::Oadev, &[1]).map(|v| v.len()).unwrap_or(0));
+    best("oadev m<=16", || pyramid::sums(&y, mean, Estimator::Oadev, &[1, 2, 4, 8, 16]).map(|v| v.len()).unwrap_or(0));
     for est in [Estimator::Oadev, Estimator::Mdev] {
-        best(&format!("{} small", est.name()), || pyramid::sums(&y, mean, est, &small));
-        best(&format!("{} large", est.name()), || pyramid::sums(&y, mean, est, &large));
+        best(&format!("{} small", est.name()), || pyramid::sums(&y, mean, est, &small).map(|v| v.len()).unwrap_or(0));
+        best(&format!("{} large", est.name()), || pyramid::sums(&y, mean, est, &large).map(|v| v.len()).unwrap_or(0));
     }
     best("edges", || {
         let all: Vec<usize> = small.iter().chain(&large).copied().collect();

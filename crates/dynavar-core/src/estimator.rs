@@ -233,12 +233,21 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
         let n = data.len() + 1;
         let max_m = est.max_m(n);
         let ms = spec.factors(tau0, max_m);
-        let found = if max_m > 0 && crate::pyramid::applicable(est, &ms) { Some(crate::series::scan_mean(data)?) } else { None };
-        if let Some(crate::series::Scan { nan: 0, mean }) = found {
-            let total = est == Estimator::Totdev;
-            let (sums, ends) = crate::pyramid::sums_ends(data, mean, est, &ms, total);
+        // the block-sum path removes a constant near the data (the statistics do not see it: the
+        // mean of a sparse subsample, so that no single sample, an outlier say, sets it) and
+        // notices NaN and inf itself; records with either take the checked path below
+        let stride = (data.len() / 4096).max(1);
+        let picks = data.len().div_ceil(stride);
+        let offset = data.iter().step_by(stride).sum::<f64>() / picks.max(1) as f64;
+        let total = est == Estimator::Totdev;
+        let fast = if max_m > 0 && offset.is_finite() && crate::pyramid::applicable(est, &ms) {
+            crate::pyramid::sums_ends(data, offset, est, &ms, total)
+        } else {
+            None
+        };
+        if let Some((sums, ends)) = fast {
             let sums: Vec<SumN> = if total {
-                let edges = crate::pyramid::total_edges_all(data, mean, &ms, ends);
+                let edges = crate::pyramid::total_edges_all(data, offset, &ms, ends);
                 sums.into_iter().zip(edges).map(|(s, r)| SumN { sum: s.sum + r.sum, n: s.n + r.n }).collect()
             } else {
                 sums
@@ -281,6 +290,36 @@ mod tests {
     use super::*;
     use crate::series::DataType;
     use crate::testutil::{lcg_normal, naive_d2, naive_mod, naive_tot};
+
+    #[test]
+    fn block_sum_path_equals_exact_path_with_outliers_and_gaps() {
+        // an outlier as the very first sample, a bias and a drift: the block-sum path (octave,
+        // rate data) agrees with the exact angle path; with a NaN or an inf the checked path runs
+        let mut y = lcg_normal(100_003, 8);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 1e-3 * i as f64;
+        }
+        y[0] = 1e9;
+        y[77_777] = -1e7;
+        let series = Series::new(&y, 4.0, DataType::Rate).unwrap();
+        for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev, Estimator::Ohdev] {
+            let fast = compute_data(&y, 4.0, DataType::Rate, est, &TauSpec::Octave).unwrap();
+            let exact = compute(&series, est, &TauSpec::Octave).unwrap();
+            assert_eq!(fast.m, exact.m);
+            assert_eq!(fast.ns, exact.ns);
+            for (a, b) in fast.devs.iter().zip(&exact.devs) {
+                assert!((a - b).abs() <= 1e-10 * b, "{est:?}: {a} vs {b}");
+            }
+        }
+        let mut gappy = y.clone();
+        gappy[5000] = f64::NAN;
+        let g = compute_data(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave).unwrap();
+        let want = compute(&Series::new(&gappy, 4.0, DataType::Rate).unwrap(), Estimator::Oadev, &TauSpec::Octave).unwrap();
+        assert_eq!(g, want);
+        let mut bad = y;
+        bad[90_000] = f64::INFINITY;
+        assert_eq!(compute_data(&bad, 4.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave), Err(CoreError::NonFinite { index: 90_000, value: f64::INFINITY }));
+    }
 
     fn pts(s: &Series) -> Vec<f64> {
         (0..s.len()).map(|p| s.point(p).value()).collect()

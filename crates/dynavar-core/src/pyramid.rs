@@ -78,6 +78,8 @@ struct TileOut {
     moments: [Dd; BLOCKS],
     /// sums of the first `head` samples of each block (see [`sums_ends`])
     heads: [Dd; BLOCKS],
+    /// whether the tile's own samples are all finite
+    finite: bool,
 }
 
 /// Quarter of a tile: the granularity of the block sums that start the sliding loops.
@@ -185,6 +187,8 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
     s.clear();
     s.extend(y[a..a + len].iter().map(|v| v - mean));
     let own = TILE.min(m_samples - a);
+    // NaN and inf propagate through the subtraction; the caller falls back when any is found
+    let finite = s[..own].iter().fold(true, |ok, v| ok & v.is_finite());
     let mut blocks = [Dd::ZERO; BLOCKS];
     let mut moments = [Dd::ZERO; BLOCKS];
     let mut heads = [Dd::ZERO; BLOCKS];
@@ -268,7 +272,7 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
         }
         j += 1;
     }
-    TileOut { sums, blocks, moments, heads }
+    TileOut { sums, blocks, moments, heads, finite }
 }
 
 /// Two Allan levels in one pass, in place: from `b = S_m`, the squared terms
@@ -524,8 +528,8 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
 /// Numerators and term counts of `est` at the power-of-two factors `ms` (ascending) on rate data
 /// `y` without gaps. TOTVAR's result is its interior (Allan) part; the caller adds the
 /// reflected terms.
-pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Vec<SumN> {
-    sums_ends(y, mean, est, ms, false).0
+pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Option<Vec<SumN>> {
+    sums_ends(y, mean, est, ms, false).map(|r| r.0)
 }
 
 /// Block prefix sums from each end of the record: `left[b] = C(b QB)` with `C(k)` the sum of
@@ -537,8 +541,10 @@ pub struct Ends {
 
 /// [`sums`], and with `want_ends` the block prefix sums from both ends (for TOTVAR's reflected
 /// terms), taken from the same pass: each block also sums its first `M mod QB` samples, which
-/// puts block boundaries counted from the right end on the same grid.
-pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> (Vec<SumN>, Option<Ends>) {
+/// puts block boundaries counted from the right end on the same grid. `mean` is the constant
+/// removed from every sample (any value near the data will do: the statistics do not see it).
+/// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
+pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
     let k = kind(est);
     let m_samples = y.len();
     let small: Vec<(u32, usize)> = ms
@@ -558,6 +564,9 @@ pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: 
             |(s, t), ti| tile(y, mean, ti * TILE, k, &small, top, want_moment, head, s, t),
         )
         .collect();
+    if !outs.iter().all(|o| o.finite) {
+        return None;
+    }
     let mut result = vec![SumN::default(); ms.len()];
     for (si, &(_, idx)) in small.iter().enumerate() {
         let mut acc = Dd::ZERO;
@@ -601,7 +610,7 @@ pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: 
         pd.truncate(j + 1);
         Ends { left: pd, right }
     });
-    (result, ends)
+    Some((result, ends))
 }
 
 /// The reflected part of TOTVAR at factor m (both ends), and its term count `2(m-1)`.
@@ -765,7 +774,7 @@ mod tests {
         let ms = [QB, 2 * QB, 3 * QB, QB + 7, 65_536, 99_000];
         let got = total_edges_all(&y, mean, &ms, None);
         // the block prefix sums from the interior pass give the same sums
-        let (_, ends) = sums_ends(&y, mean, Estimator::Totdev, &[1, 2], true);
+        let (_, ends) = sums_ends(&y, mean, Estimator::Totdev, &[1, 2], true).unwrap();
         let via = total_edges_all(&y, mean, &ms, ends);
         for (a, b) in got.iter().zip(&via) {
             assert!((a.sum - b.sum).abs() <= 1e-13 * a.sum, "{} vs {}", a.sum, b.sum);
@@ -810,7 +819,7 @@ mod tests {
             for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev] {
                 let max = est.max_m(s.len());
                 let ms: Vec<usize> = (0..30).map(|j| 1usize << j).filter(|&m| m <= max).collect();
-                let got = sums(&y, mean, est, &ms);
+                let got = sums(&y, mean, est, &ms).unwrap();
                 for (g, &m) in got.iter().zip(&ms) {
                     let want = prep.sum(est, m);
                     assert_eq!(g.n, want.n, "{est:?} n={n} m={m}");
