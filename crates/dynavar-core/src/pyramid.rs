@@ -687,10 +687,25 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         None => [end_prefix(y, mean, true, max_m), end_prefix(y, mean, false, max_m)],
     };
     let z = |left: bool, r: usize| if left { y[r] - mean } else { y[n - 1 - r] - mean };
-    // C(k) exactly: from the block prefix when k is a multiple of QB, else directly
+    // C(k) exactly: from the block prefix when k is a multiple of QB, from a running prefix of
+    // the first 2 QB samples of each end (the small factors), else directly
+    let head_len = (2 * QB).min(n);
+    let heads: [Vec<Dd>; 2] = [true, false].map(|left| {
+        let mut p = Vec::with_capacity(head_len + 1);
+        let mut acc = Dd::ZERO;
+        p.push(acc);
+        for r in 0..head_len {
+            acc.add(z(left, r));
+            p.push(acc);
+        }
+        p
+    });
     let c_at = |left: bool, k: usize| -> Dd {
         if k % QB == 0 {
             return prefix[usize::from(!left)][k / QB];
+        }
+        if k <= head_len {
+            return heads[usize::from(!left)][k];
         }
         let mut acc = prefix[usize::from(!left)][k / QB];
         for r in (k / QB) * QB..k {
