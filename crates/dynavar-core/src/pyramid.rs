@@ -557,13 +557,25 @@ pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: 
     let n_tiles = m_samples.div_ceil(TILE);
     let want_moment = k == Kind::Modified && ms.iter().any(|&m| m > 1 << SMALL_LOG);
     let head = if want_ends && !want_moment { m_samples % QB } else { 0 };
-    let outs: Vec<TileOut> = (0..n_tiles)
+    // once a tile has met a NaN or an inf the remaining tiles are skipped
+    let bad = std::sync::atomic::AtomicBool::new(false);
+    let outs: Vec<Option<TileOut>> = (0..n_tiles)
         .into_par_iter()
         .map_init(
             || (Vec::with_capacity(TILE + HALO), Vec::with_capacity(TILE + HALO)),
-            |(s, t), ti| tile(y, mean, ti * TILE, k, &small, top, want_moment, head, s, t),
+            |(s, t), ti| {
+                if bad.load(std::sync::atomic::Ordering::Relaxed) {
+                    return None;
+                }
+                let o = tile(y, mean, ti * TILE, k, &small, top, want_moment, head, s, t);
+                if !o.finite {
+                    bad.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+                Some(o)
+            },
         )
         .collect();
+    let outs: Vec<TileOut> = outs.into_iter().collect::<Option<Vec<_>>>()?;
     if !outs.iter().all(|o| o.finite) {
         return None;
     }
