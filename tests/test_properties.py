@@ -34,10 +34,16 @@ def test_scaling_and_offset(y, scale, offset, name):
         return
     fn = getattr(dynavar, name)
     base = fn(y)
-    moved = fn(scale * y + offset)
+    data = scale * y + offset
+    moved = fn(data)
     np.testing.assert_array_equal(base.ns, moved.ns)
     ok = base.devs > 1e-9 * np.abs(y).max()
-    np.testing.assert_allclose(moved.devs[ok], scale * base.devs[ok], rtol=1e-8)
+    # storing scale*y + offset rounds every sample by up to half an ulp of the offset record;
+    # a deviation is a normalised difference of averages (at most 8 samples' weight for the
+    # third differences, over sqrt(6)), so that rounding moves it by at most ~2 ulps, whatever
+    # the estimator does: the tolerance is relative plus that input-rounding bound
+    input_rounding = 4 * np.spacing(np.abs(data).max())
+    np.testing.assert_allclose(moved.devs[ok], scale * base.devs[ok], rtol=1e-8, atol=input_rounding)
 
 
 @settings(max_examples=40, deadline=None)
