@@ -98,27 +98,6 @@ pub(crate) fn lanes_sum_sq(len: usize, f: impl Fn(usize) -> f64) -> f64 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
-/// The gap-free, stride-1 inner loops, compiled twice: for the baseline target and, selected at
-/// run time, for AVX2 (same arithmetic, wider registers).
-macro_rules! multiversion {
-    ($name:ident, $body:ident, ($($arg:ident : $ty:ty),*)) => {
-        fn $name($($arg: $ty),*) -> f64 {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    #[target_feature(enable = "avx2")]
-                    unsafe fn wide($($arg: $ty),*) -> f64 {
-                        $body($($arg),*)
-                    }
-                    // SAFETY: the CPU supports AVX2 (checked just above).
-                    return unsafe { wide($($arg),*) };
-                }
-            }
-            $body($($arg),*)
-        }
-    };
-}
-
 #[inline(always)]
 fn d2_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64 {
     let (h0, h1, h2) = (&h[a..a + len], &h[a + m..a + m + len], &h[a + 2 * m..a + 2 * m + len]);
@@ -157,38 +136,18 @@ fn d3_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
     }
 }
 
-/// Like [`multiversion`] for the loops that write into a slice.
-macro_rules! multiversion_into {
-    ($(#[$doc:meta])* $name:ident, $body:ident) => {
-        $(#[$doc])*
-        pub fn $name(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    #[target_feature(enable = "avx2")]
-                    unsafe fn wide(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) {
-                        $body(h, l, a, m, out)
-                    }
-                    // SAFETY: the CPU supports AVX2 (checked just above).
-                    return unsafe { wide(h, l, a, m, out) };
-                }
-            }
-            $body(h, l, a, m, out)
-        }
-    };
-}
-
-multiversion_into!(
+// The gap-free, stride-1 inner loops, compiled for the baseline target and for AVX2.
+wide_fn!(
     /// `out[k] = d2(a + k, m)^2` for a gap-free record.
-    d2_squares, d2_squares_body
+    pub d2_squares = d2_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) -> ()
 );
-multiversion_into!(
+wide_fn!(
     /// `out[k] = d3(a + k, m)^2` for a gap-free record.
-    d3_squares, d3_squares_body
+    pub d3_squares = d3_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) -> ()
 );
 
-multiversion!(d2_block, d2_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
-multiversion!(d3_block, d3_block_body, (h: &[f64], l: &[f64], a: usize, len: usize, m: usize));
+wide_fn!(d2_block = d2_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64);
+wide_fn!(d3_block = d3_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64);
 
 /// Runs `f(lo, hi)` over `0..n` in chunks (in parallel when there are several) and adds the
 /// partials in chunk order.
@@ -410,7 +369,7 @@ fn reflected_body(h: &[f64], l: &[f64], off: usize, n: usize, m: usize) -> f64 {
     left + right
 }
 
-multiversion!(reflected_block, reflected_body, (h: &[f64], l: &[f64], off: usize, n: usize, m: usize));
+wide_fn!(reflected_block = reflected_body(h: &[f64], l: &[f64], off: usize, n: usize, m: usize) -> f64);
 
 /// Factors from which the mirror-image terms run by increments ([`reflected_running`]).
 pub const RUNNING_MIN_M: usize = 128;
@@ -453,21 +412,7 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize
     left + right
 }
 
-fn reflected_running(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            #[allow(clippy::too_many_arguments)]
-            unsafe fn wide(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
-                reflected_running_body(h, l, z, mean, off, n, m, buf)
-            }
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { wide(h, l, z, mean, off, n, m, buf) };
-        }
-    }
-    reflected_running_body(h, l, z, mean, off, n, m, buf)
-}
+wide_fn!(reflected_running = reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64);
 
 /// The rates between consecutive points, `z_k = x_{k+1} - x_k` (the high parts lie on one grid,
 /// so their difference is exact; one rounding in all).

@@ -8,6 +8,32 @@
 //! kept in double-double so that differences are exact whatever the bias or drift; the three
 //! kernels of [`kernels`] do all the work.
 
+/// Defines `$name` as `$body` compiled for AVX2 when the CPU has it (chosen at run time), else
+/// for the baseline target: the same arithmetic (no FMA contraction), wider registers. `$body`
+/// must be `#[inline(always)]` so that it is compiled inside the wide function. Every
+/// vectorised inner loop of the crate goes through this one dispatch.
+macro_rules! wide_fn {
+    ($(#[$doc:meta])* $vis:vis $name:ident = $body:ident ($($arg:ident : $ty:ty),*) -> $ret:ty) => {
+        $(#[$doc])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    #[target_feature(enable = "avx2")]
+                    #[allow(clippy::too_many_arguments)]
+                    unsafe fn wide($($arg: $ty),*) -> $ret {
+                        $body($($arg),*)
+                    }
+                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            $body($($arg),*)
+        }
+    };
+}
+
 pub mod dd;
 pub mod dynamic;
 pub mod error;

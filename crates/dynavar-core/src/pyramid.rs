@@ -137,30 +137,6 @@ fn block_stats_lanes<const MOMENT: bool>(z: &[f64]) -> (Dd, Dd) {
     (block, moment)
 }
 
-/// Defines `$name` as `$body` compiled for AVX2 when the CPU has it (chosen at run time), else
-/// for the baseline target: same arithmetic, wider registers. `$body` must be
-/// `#[inline(always)]` so that it is compiled inside the wide function.
-macro_rules! wide_fn {
-    ($name:ident = $body:ident ($($arg:ident : $ty:ty),*) -> $ret:ty) => {
-        #[allow(clippy::too_many_arguments)]
-        fn $name($($arg: $ty),*) -> $ret {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    #[target_feature(enable = "avx2")]
-                    #[allow(clippy::too_many_arguments)]
-                    unsafe fn wide($($arg: $ty),*) -> $ret {
-                        $body($($arg),*)
-                    }
-                    // SAFETY: the CPU supports AVX2 (checked just above).
-                    return unsafe { wide($($arg),*) };
-                }
-            }
-            $body($($arg),*)
-        }
-    };
-}
-
 wide_fn!(tile = tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], top: u32, want_moment: bool, head: usize, s: &mut Vec<f64>, t: &mut Vec<f64>) -> TileOut);
 
 #[inline(always)]

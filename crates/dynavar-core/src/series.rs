@@ -195,20 +195,7 @@ fn scan_block_body(data: &[f64]) -> (Dd, usize, bool) {
     (total, n, inf)
 }
 
-fn scan_block(data: &[f64]) -> (Dd, usize, bool) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            unsafe fn wide(data: &[f64]) -> (Dd, usize, bool) {
-                scan_block_body(data)
-            }
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { wide(data) };
-        }
-    }
-    scan_block_body(data)
-}
+wide_fn!(scan_block = scan_block_body(data: &[f64]) -> (Dd, usize, bool));
 
 /// Scans the data once, in parallel blocks: rejects empty data, infinities (naming the first)
 /// and all-NaN data; counts the NaN and takes the mean of the finite values. Any constant would
