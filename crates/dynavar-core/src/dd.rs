@@ -13,6 +13,15 @@ pub fn two_sum(a: f64, b: f64) -> (f64, f64) {
     (s, e)
 }
 
+/// Dekker's split: `x = h + l` with `h` holding the high 26 bits, so that `c * h` and `c * l`
+/// are exact for any integer `|c| < 2^27`.
+#[inline(always)]
+pub fn split(x: f64) -> (f64, f64) {
+    let s = 134217729.0 * x;
+    let h = s - (s - x);
+    (h, x - h)
+}
+
 /// A compensated (Neumaier-style, double-double) running sum.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Dd {
@@ -47,6 +56,16 @@ impl Dd {
         let (h, l) = two_sum(s, lo);
         self.hi = h;
         self.lo = l;
+    }
+
+    /// Adds `c * x` for an integer `|c| < 2^27`, exactly up to the double-double rounding
+    /// (`x.hi` split by [`split`]).
+    #[inline(always)]
+    pub fn add_scaled(&mut self, x: Dd, c: f64) {
+        let (h, l) = split(x.hi);
+        self.add(c * h);
+        self.add(c * l);
+        self.add(c * x.lo);
     }
 
     /// Difference `self - other` in double-double.

@@ -27,7 +27,7 @@
 //! angle-based kernels to about 1e-13 relative (see the tests, with a bias, a drift and an
 //! outlier); the dynamic engine keeps the exact kernels for its interior terms.
 
-use crate::dd::{two_sum, Dd};
+use crate::dd::{split, two_sum, Dd};
 use crate::estimator::Estimator;
 use crate::kernels::SumN;
 use crate::running::{running2_sum_sq, running_sum_sq};
@@ -109,9 +109,7 @@ fn block_stats_lanes<const MOMENT: bool>(z: &[f64]) -> (Dd, Dd) {
         sl[l] += e;
         if MOMENT {
             let q = q as f64;
-            let split = 134217729.0 * v;
-            let vh = split - (split - v);
-            let vl = v - vh;
+            let (vh, vl) = split(v);
             let (s, e) = two_sum(mh[l], q * vh);
             mh[l] = s;
             ml[l] += e + q * vl;
@@ -447,13 +445,7 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
             let d = pd[b0 + q + 1].sub(pd[b0 + q]);
             let f = pf[b0 + q + 1].sub(pf[b0 + q]);
             let (c, sign) = if q < blocks { (o + 1.0, 1.0) } else { (2.0 * m as f64 - 1.0 - o, -1.0) };
-            // c * d exactly: c is an integer below 2^27, split d.hi into 26-bit halves
-            let split = 134217729.0 * d.hi;
-            let dh = split - (split - d.hi);
-            let dl = d.hi - dh;
-            acc.add(c * dh);
-            acc.add(c * dl);
-            acc.add(c * d.lo);
+            acc.add_scaled(d, c); // c is an integer below 2^27
             acc.add(sign * f.hi);
             acc.add(sign * f.lo);
         }

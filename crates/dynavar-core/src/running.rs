@@ -21,29 +21,87 @@ const LANES: usize = 16;
 /// with the segment). The lanes run side by side, so no dependency chain limits the loop.
 #[inline(always)]
 pub fn running_sum_sq(d0: Dd, w: &[f64]) -> f64 {
-    running_sum_sq_with(d0, w, true)
+    segmented::<false>(Dd::ZERO, d0, w, true)
 }
 
-/// [`running_sum_sq`], with (`fast`) or without the AVX2 lane loop.
+/// `sum_k v(k)^2` for the doubly running `v(k) = v0 + u(0) + ... + u(k-1)`,
+/// `u(k) = u0 + w[0] + ... + w[k-1]`, segmented as in [`running_sum_sq`]: the segment start
+/// values follow from each segment's sum `W` and first moment `M = sum_r r w[r]` (about the
+/// segment start) as `U' = U + W`, `V' = V + L U + (L - 1) W - M`, in double-double.
 #[inline(always)]
-fn running_sum_sq_with(d0: Dd, w: &[f64], fast: bool) -> f64 {
-    let mut d = [0.0f64; LANES];
-    let seg = segment_starts(d0, w, &mut d);
+pub(crate) fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
+    segmented::<true>(u0, v0, w, true)
+}
+
+/// Both forms: `DOUBLE = false` runs `v` on `w` directly (`u0` unused, `V' = V + W`), `DOUBLE =
+/// true` runs `u` on `w` and `v` on `u`; `fast` selects the AVX2 lane loop where the CPU has it.
+#[inline(always)]
+fn segmented<const DOUBLE: bool>(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
+    let seg = w.len() / LANES;
+    let (mut u, mut v) = ([0.0f64; LANES], [0.0f64; LANES]);
+    let (mut uu, mut vv) = (u0, v0);
+    for l in 0..LANES {
+        u[l] = uu.value();
+        v[l] = vv.value();
+        // the segment's sum (eight lanes, then the rest) and, for the double form, first moment
+        let part = &w[l * seg..(l + 1) * seg];
+        let (mut sw, mut sm) = ([0.0f64; 8], [0.0f64; 8]);
+        let full = seg - seg % 8;
+        for (c, chunk) in part[..full].chunks_exact(8).enumerate() {
+            for j in 0..8 {
+                sw[j] += chunk[j];
+                if DOUBLE {
+                    sm[j] += (c * 8 + j) as f64 * chunk[j];
+                }
+            }
+        }
+        let (mut tw, mut tm) = (0.0, 0.0);
+        for (r, &x) in part.iter().enumerate().skip(full) {
+            tw += x;
+            if DOUBLE {
+                tm += r as f64 * x;
+            }
+        }
+        for j in 0..8 {
+            tw += sw[j];
+            tm += sm[j];
+        }
+        if DOUBLE {
+            let mut lu = Dd::ZERO;
+            lu.add_scaled(uu, seg as f64);
+            vv.add_dd(lu);
+            vv.add((seg as f64 - 1.0) * tw);
+            vv.add(-tm);
+            uu.add(tw);
+        } else {
+            vv.add(tw);
+        }
+    }
     let mut sq = [0.0f64; LANES];
-    let done = if fast { lanes_fast::<false>(w, seg, &mut d, &mut [0.0; LANES], &mut sq) } else { 0 };
+    let done = if fast { lanes_fast::<DOUBLE>(w, seg, &mut v, &mut u, &mut sq) } else { 0 };
     for k in done..seg {
         for l in 0..LANES {
-            let v = d[l];
-            sq[l] += v * v;
-            d[l] = v + w[l * seg + k];
+            let x = v[l];
+            sq[l] += x * x;
+            if DOUBLE {
+                v[l] = x + u[l];
+                u[l] += w[l * seg + k];
+            } else {
+                v[l] = x + w[l * seg + k];
+            }
         }
     }
     // the remainder continues from the end of the last lane
-    let mut v = d[LANES - 1];
+    let (mut x, mut y) = (v[LANES - 1], u[LANES - 1]);
     let mut tail = 0.0;
-    for &x in &w[LANES * seg..] {
-        tail += v * v;
-        v += x;
+    for &d in &w[LANES * seg..] {
+        tail += x * x;
+        if DOUBLE {
+            x += y;
+            y += d;
+        } else {
+            x += d;
+        }
     }
     let mut s = 0.0;
     for q in sq.chunks(4) {
@@ -125,110 +183,6 @@ unsafe fn lanes_avx2<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LA
     steps
 }
 
-/// Writes into `d` the value of the running sum `d0 + w[0] + ... ` at the start of each of
-/// the [`LANES`] segments of length `seg = w.len() / LANES` (returned).
-#[inline(always)]
-fn segment_starts(d0: Dd, w: &[f64], d: &mut [f64; LANES]) -> usize {
-    let seg = w.len() / LANES;
-    let mut run = d0;
-    for l in 0..LANES {
-        d[l] = run.value();
-        let part = &w[l * seg..(l + 1) * seg];
-        let mut acc = [0.0f64; 8];
-        let full = seg - seg % 8;
-        for c in part[..full].chunks_exact(8) {
-            for j in 0..8 {
-                acc[j] += c[j];
-            }
-        }
-        let mut t = part[full..].iter().sum::<f64>();
-        for j in 0..8 {
-            t += acc[j];
-        }
-        run.add(t);
-    }
-    seg
-}
-
-/// `sum_k v(k)^2` for the doubly running `v(k) = v0 + u(0) + ... + u(k-1)`,
-/// `u(k) = u0 + w[0] + ... + w[k-1]`, segmented as in [`running_sum_sq`]: the segment start
-/// values follow from each segment's sum `W` and first moment `M = sum_r r w[r]` (about the
-/// segment start) as `U' = U + W`, `V' = V + L U + (L - 1) W - M`, in double-double.
-#[inline(always)]
-pub(crate) fn running2_sum_sq(u0: Dd, v0: Dd, w: &[f64]) -> f64 {
-    running2_sum_sq_with(u0, v0, w, true)
-}
-
-/// [`running2_sum_sq`], with (`fast`) or without the AVX2 lane loop.
-#[inline(always)]
-fn running2_sum_sq_with(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
-    let seg = w.len() / LANES;
-    let (mut u, mut v) = ([0.0f64; LANES], [0.0f64; LANES]);
-    let (mut uu, mut vv) = (u0, v0);
-    for l in 0..LANES {
-        u[l] = uu.value();
-        v[l] = vv.value();
-        let part = &w[l * seg..(l + 1) * seg];
-        let (mut sw, mut sm) = ([0.0f64; 8], [0.0f64; 8]);
-        let full = seg - seg % 8;
-        for (c, chunk) in part[..full].chunks_exact(8).enumerate() {
-            for j in 0..8 {
-                sw[j] += chunk[j];
-                sm[j] += (c * 8 + j) as f64 * chunk[j];
-            }
-        }
-        let (mut tw, mut tm) = (0.0, 0.0);
-        for (r, &x) in part.iter().enumerate().skip(full) {
-            tw += x;
-            tm += r as f64 * x;
-        }
-        for j in 0..8 {
-            tw += sw[j];
-            tm += sm[j];
-        }
-        vv.add_dd(mul_small(uu, seg as f64));
-        vv.add((seg as f64 - 1.0) * tw);
-        vv.add(-tm);
-        uu.add(tw);
-    }
-    let mut sq = [0.0f64; LANES];
-    let done = if fast { lanes_fast::<true>(w, seg, &mut v, &mut u, &mut sq) } else { 0 };
-    for k in done..seg {
-        for l in 0..LANES {
-            let x = v[l];
-            sq[l] += x * x;
-            v[l] = x + u[l];
-            u[l] += w[l * seg + k];
-        }
-    }
-    let (mut x, mut y) = (v[LANES - 1], u[LANES - 1]);
-    let mut tail = 0.0;
-    for &d in &w[LANES * seg..] {
-        tail += x * x;
-        x += y;
-        y += d;
-    }
-    let mut s = 0.0;
-    for q in sq.chunks(4) {
-        s += (q[0] + q[1]) + (q[2] + q[3]);
-    }
-    s + tail
-}
-
-/// `c * x` for an integer `c < 2^26`, exact up to the double-double rounding (Dekker split).
-#[inline(always)]
-pub(crate) fn mul_small(x: Dd, c: f64) -> Dd {
-    let split = 134217729.0 * x.hi;
-    let h = split - (split - x.hi);
-    let l = x.hi - h;
-    let mut r = Dd::ZERO;
-    r.add(c * h);
-    r.add(c * l);
-    r.add(c * x.lo);
-    r
-}
-
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -256,11 +210,11 @@ mod tests {
                 w[len / 3] = 1e6; // a jump that stays
             }
             let (u0, v0) = (3.5, -1e3);
-            let a = running_sum_sq_with(Dd { hi: u0, lo: 0.0 }, &w, true);
-            let b = running_sum_sq_with(Dd { hi: u0, lo: 0.0 }, &w, false);
+            let a = segmented::<false>(Dd::ZERO, Dd { hi: u0, lo: 0.0 }, &w, true);
+            let b = segmented::<false>(Dd::ZERO, Dd { hi: u0, lo: 0.0 }, &w, false);
             assert_eq!(a.to_bits(), b.to_bits(), "len {len}: the AVX2 lanes and the scalar loop differ");
-            let c = running2_sum_sq_with(Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 }, &w, true);
-            let d = running2_sum_sq_with(Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 }, &w, false);
+            let c = segmented::<true>(Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 }, &w, true);
+            let d = segmented::<true>(Dd { hi: u0, lo: 0.0 }, Dd { hi: v0, lo: 0.0 }, &w, false);
             assert_eq!(c.to_bits(), d.to_bits(), "len {len}: double form differs");
             let (r1, r2) = reference(u0, v0, &w);
             assert!((a - r1).abs() <= 1e-12 * r1, "len {len}: {a} vs {r1}");
