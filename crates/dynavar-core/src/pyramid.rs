@@ -73,7 +73,7 @@ fn positions(k: Kind, m_samples: usize, m: usize) -> usize {
 /// moment.
 struct TileOut {
     sums: Vec<f64>,
-    /// sums and first moments (about each quarter's start) of the tile's four quarters
+    /// sums and first moments (about each block's start) of the tile's blocks
     blocks: [Dd; BLOCKS],
     moments: [Dd; BLOCKS],
     /// sums of the first `head` samples of each block (see [`sums_ends`])
@@ -82,9 +82,10 @@ struct TileOut {
     finite: bool,
 }
 
-/// Quarter of a tile: the granularity of the block sums that start the sliding loops.
+/// Block of a tile (2^14 samples): the granularity of the exact block sums that start the
+/// running terms of the large factors and of the mirror-image terms.
 const BLOCKS: usize = 8;
-const QB: usize = TILE / BLOCKS;
+const BLOCK: usize = TILE / BLOCKS;
 
 /// Sum and first moment `sum_q q z_q` of a block, error-free up to the final double-double
 /// rounding: eight interleaved TwoSum chains; each product `q z_q` is split exactly (Dekker: `z`
@@ -167,8 +168,8 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
     let mut moments = [Dd::ZERO; BLOCKS];
     let mut heads = [Dd::ZERO; BLOCKS];
     for qi in 0..BLOCKS {
-        let lo = (qi * QB).min(own);
-        let hi = ((qi + 1) * QB).min(own);
+        let lo = (qi * BLOCK).min(own);
+        let hi = ((qi + 1) * BLOCK).min(own);
         if head > 0 && !want_moment {
             let mid = (lo + head).min(hi);
             let first = block_stats(&s[lo..mid], false).0;
@@ -275,20 +276,28 @@ fn allan_pair(b: &mut [f64], m: usize, c1: usize, c2: usize, upto: usize) -> (f6
             q = end;
         }
     }
-    let total = |a: &[f64; 16]| a.chunks(4).fold(0.0, |s, v| s + ((v[0] + v[1]) + (v[2] + v[3])));
+    let total = |a: &[f64; W]| a.chunks(4).fold(0.0, |s, v| s + ((v[0] + v[1]) + (v[2] + v[3])));
     (total(&acc.0), total(&acc.1))
 }
 
+/// Width of the blocks of the level loops.
+const W: usize = 16;
+
+/// The values `b[at .. at + W]` (one block of the level loops).
 #[inline(always)]
-fn pair_run<const T1: bool, const T2: bool, const U: bool>(b: &mut [f64], m: usize, lo: usize, hi: usize, acc: &mut ([f64; 16], [f64; 16])) {
-    const W: usize = 16;
+fn block(b: &[f64], at: usize) -> [f64; W] {
+    b[at..at + W].try_into().expect("W values")
+}
+
+#[inline(always)]
+fn pair_run<const T1: bool, const T2: bool, const U: bool>(b: &mut [f64], m: usize, lo: usize, hi: usize, acc: &mut ([f64; W], [f64; W])) {
     let far = T2 || U;
     let mut q = lo;
     while q + W <= hi {
-        let x0: [f64; W] = b[q..q + W].try_into().expect("block");
-        let x1: [f64; W] = b[q + m..q + m + W].try_into().expect("block");
+        let x0: [f64; W] = block(b, q);
+        let x1: [f64; W] = block(b, q + m);
         let (x2, x3): ([f64; W], [f64; W]) = if far {
-            (b[q + 2 * m..q + 2 * m + W].try_into().expect("block"), b[q + 3 * m..q + 3 * m + W].try_into().expect("block"))
+            (block(b, q + 2 * m), block(b, q + 3 * m))
         } else {
             (x0, x0)
         };
@@ -338,7 +347,6 @@ fn pair_run<const T1: bool, const T2: bool, const U: bool>(b: &mut [f64], m: usi
 /// only read ahead, so the in-place update is exact for any `m >= 1`.
 #[inline(always)]
 fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f64 {
-    const W: usize = 16;
     let term = |x0: f64, x1: f64, x2: f64| if KIND == 1 { (x2 - 2.0 * x1) + x0 } else { x1 - x0 };
     let next = |x0: f64, x1: f64, x2: f64| if KIND == 2 { (x0 + 2.0 * x1) + x2 } else { x0 + x1 };
     let reads = if KIND == 0 { 1 } else { 2 };
@@ -346,9 +354,9 @@ fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f6
     let mut acc = [0.0f64; W];
     let mut q = 0;
     while q + W <= both {
-        let x0: [f64; W] = b[q..q + W].try_into().expect("block");
-        let x1: [f64; W] = b[q + m..q + m + W].try_into().expect("block");
-        let x2: [f64; W] = if reads == 2 { b[q + 2 * m..q + 2 * m + W].try_into().expect("block") } else { x1 };
+        let x0: [f64; W] = block(b, q);
+        let x1: [f64; W] = block(b, q + m);
+        let x2: [f64; W] = if reads == 2 { block(b, q + 2 * m) } else { x1 };
         let mut o = [0.0f64; W];
         for l in 0..W {
             let d = term(x0[l], x1[l], x2[l]);
@@ -372,9 +380,9 @@ fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f6
     let mut q = q.max(cnt);
     // updates only (past the last term)
     while q + W <= upto {
-        let x0: [f64; W] = b[q..q + W].try_into().expect("block");
-        let x1: [f64; W] = b[q + m..q + m + W].try_into().expect("block");
-        let x2: [f64; W] = if KIND == 2 { b[q + 2 * m..q + 2 * m + W].try_into().expect("block") } else { x1 };
+        let x0: [f64; W] = block(b, q);
+        let x1: [f64; W] = block(b, q + m);
+        let x2: [f64; W] = if KIND == 2 { block(b, q + 2 * m) } else { x1 };
         let mut o = [0.0f64; W];
         for l in 0..W {
             o[l] = next(x0[l], x1[l], x2[l]);
@@ -392,7 +400,7 @@ fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f6
     s + tail
 }
 
-/// One quarter block of a large level: `cnt` term positions from `a`.
+/// One block of a large level: `cnt` term positions from `a`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64 {
@@ -428,20 +436,19 @@ fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usiz
 
 wide_fn!(large_block = large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
 
-/// Numerators at the large factors `ms` (multiples of the quarter block QB): each quarter
-/// block of term positions is started from the exact block sums and then runs along the record
-/// ([`running_sum_sq`]). One task takes one block at every factor, so the chunks of the input
+/// Numerators at the large factors `ms` (multiples of BLOCK): each block of term positions is
+/// started from the exact block sums and then runs along the record ([`running_sum_sq`]). One task takes one block at every factor, so the chunks of the input
 /// that several factors read (the factors are powers of two) are fetched once.
 fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd]) -> Vec<f64> {
     let m_samples = y.len();
-    let s_at = |a: usize, m: usize| pd[(a + m) / QB].sub(pd[a / QB]); // S_m(a), a a multiple of QB
+    let s_at = |a: usize, m: usize| pd[(a + m) / BLOCK].sub(pd[a / BLOCK]); // S_m(a), a a multiple of BLOCK
     // triangle sum T_m(a) from block sums D_b and first moments F_b (weights affine per block)
     let t_at = |a: usize, m: usize| -> Dd {
-        let blocks = m / QB;
-        let b0 = a / QB;
+        let blocks = m / BLOCK;
+        let b0 = a / BLOCK;
         let mut acc = Dd::ZERO;
         for q in 0..2 * blocks {
-            let o = (q * QB) as f64;
+            let o = (q * BLOCK) as f64;
             let d = pd[b0 + q + 1].sub(pd[b0 + q]);
             let f = pf[b0 + q + 1].sub(pf[b0 + q]);
             let (c, sign) = if q < blocks { (o + 1.0, 1.0) } else { (2.0 * m as f64 - 1.0 - o, -1.0) };
@@ -458,19 +465,19 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
         d.sub(Dd { hi: 2.0 * s1.hi, lo: 2.0 * s1.lo })
     };
     let n_first = ms.first().map(|&m| positions(k, m_samples, m)).unwrap_or(0);
-    let parts: Vec<Vec<f64>> = (0..n_first.div_ceil(QB))
+    let parts: Vec<Vec<f64>> = (0..n_first.div_ceil(BLOCK))
         .into_par_iter()
         .map_init(
-            || vec![0.0f64; QB],
+            || vec![0.0f64; BLOCK],
             |w, bi| {
-                let a = bi * QB;
+                let a = bi * BLOCK;
                 ms.iter()
                     .map(|&m| {
                         let n_pos = positions(k, m_samples, m);
                         if a >= n_pos {
                             return 0.0;
                         }
-                        let cnt = (n_pos - a).min(QB);
+                        let cnt = (n_pos - a).min(BLOCK);
                         let (d0, v0) = match k {
                             Kind::Allan => (s_at(a + m, m).sub(s_at(a, m)), Dd::ZERO),
                             Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
@@ -500,7 +507,7 @@ pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Option<Vec<Su
     sums_ends(y, mean, est, ms, false).map(|r| r.0)
 }
 
-/// Block prefix sums from each end of the record: `left[b] = C(b QB)` with `C(k)` the sum of
+/// Block prefix sums from each end of the record: `left[b] = C(b BLOCK)` with `C(k)` the sum of
 /// the first k samples (mean removed), `right[b]` the same for the last samples.
 pub struct Ends {
     left: Vec<Dd>,
@@ -508,7 +515,7 @@ pub struct Ends {
 }
 
 /// [`sums`], and with `want_ends` the block prefix sums from both ends (for TOTVAR's reflected
-/// terms), taken from the same pass: each block also sums its first `M mod QB` samples, which
+/// terms), taken from the same pass: each block also sums its first `M mod BLOCK` samples, which
 /// puts block boundaries counted from the right end on the same grid. `mean` is the constant
 /// removed from every sample (any value near the data will do: the statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
@@ -524,7 +531,7 @@ pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: 
     let top = small.last().map(|s| s.0).unwrap_or(0);
     let n_tiles = m_samples.div_ceil(TILE);
     let want_moment = k == Kind::Modified && ms.iter().any(|&m| m > 1 << SMALL_LOG);
-    let head = if want_ends && !want_moment { m_samples % QB } else { 0 };
+    let head = if want_ends && !want_moment { m_samples % BLOCK } else { 0 };
     // once a tile has met a NaN or an inf the remaining tiles are skipped
     let bad = std::sync::atomic::AtomicBool::new(false);
     let outs: Vec<Option<TileOut>> = (0..n_tiles)
@@ -575,12 +582,12 @@ pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: 
         result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
     let ends = (want_ends && !want_moment).then(|| {
-        // C from the right at k QB is C(M) - C(M - k QB), and M - k QB = (J - k) QB + (M mod QB)
+        // C from the right at k BLOCK is C(M) - C(M - k BLOCK), and M - k BLOCK = (J - k) BLOCK + (M mod BLOCK)
         let heads: Vec<Dd> = outs.iter().flat_map(|o| o.heads).collect();
-        let j = m_samples / QB;
+        let j = m_samples / BLOCK;
         let at = |b: usize| {
             let mut c = pd[b];
-            if m_samples % QB > 0 {
+            if m_samples % BLOCK > 0 {
                 c.add_dd(heads[b]);
             }
             c
@@ -598,18 +605,18 @@ pub fn total_edges(y: &[f64], mean: f64, m: usize) -> SumN {
     total_edges_all(y, mean, &[m], None)[0]
 }
 
-/// Block prefix sums `P[b] = C(b QB)` of one end of the record (`C` counted from that end),
+/// Block prefix sums `P[b] = C(b BLOCK)` of one end of the record (`C` counted from that end),
 /// far enough for factors up to `max_m` (terms reach `C(2m - 1)`).
 fn end_prefix(y: &[f64], mean: f64, left: bool, max_m: usize) -> Vec<Dd> {
     let n = y.len();
     let span = (2 * max_m).min(n);
-    let nb = span / QB;
+    let nb = span / BLOCK;
     let sums: Vec<Dd> = (0..nb)
         .into_par_iter()
         .map_init(
-            || vec![0.0f64; QB],
+            || vec![0.0f64; BLOCK],
             |buf, b| {
-                let src = if left { &y[b * QB..(b + 1) * QB] } else { &y[n - (b + 1) * QB..n - b * QB] };
+                let src = if left { &y[b * BLOCK..(b + 1) * BLOCK] } else { &y[n - (b + 1) * BLOCK..n - b * BLOCK] };
                 for (d, v) in buf.iter_mut().zip(src) {
                     *d = v - mean;
                 }
@@ -656,7 +663,7 @@ wide_fn!(edge_block = edge_block_body(y: &[f64], mean: f64, left: bool, m: usize
 /// The reflected parts of TOTVAR at the factors `ms` (both ends, ALGORITHMS.md section 2), with
 /// their term counts `2(m-1)`. With `C(k) = z_0 + ... + z_{k-1}` counted from one end, the term
 /// centred on point i (1 <= i <= m-1) is `C(i+m) - 2 C(i) - C(m-i)`. The terms run in blocks of
-/// QB positions, in parallel; each block starts from exact block sums (or, for m < QB, from
+/// BLOCK positions, in parallel; each block starts from exact block sums (or, for m < BLOCK, from
 /// direct double-double sums).
 pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -> Vec<SumN> {
     let n = y.len();
@@ -667,9 +674,9 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         None => [end_prefix(y, mean, true, max_m), end_prefix(y, mean, false, max_m)],
     };
     let z = |left: bool, r: usize| if left { y[r] - mean } else { y[n - 1 - r] - mean };
-    // C(k) exactly: from the block prefix when k is a multiple of QB, from a running prefix of
-    // the first 2 QB samples of each end (the small factors), else directly
-    let head_len = (2 * QB).min(n);
+    // C(k) exactly: from the block prefix when k is a multiple of BLOCK, from a running prefix of
+    // the first 2 BLOCK samples of each end (the small factors), else directly
+    let head_len = (2 * BLOCK).min(n);
     let heads: [Vec<Dd>; 2] = [true, false].map(|left| {
         let mut p = Vec::with_capacity(head_len + 1);
         let mut acc = Dd::ZERO;
@@ -681,14 +688,14 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         p
     });
     let c_at = |left: bool, k: usize| -> Dd {
-        if k % QB == 0 {
-            return prefix[usize::from(!left)][k / QB];
+        if k % BLOCK == 0 {
+            return prefix[usize::from(!left)][k / BLOCK];
         }
         if k <= head_len {
             return heads[usize::from(!left)][k];
         }
-        let mut acc = prefix[usize::from(!left)][k / QB];
-        for r in (k / QB) * QB..k {
+        let mut acc = prefix[usize::from(!left)][k / BLOCK];
+        for r in (k / BLOCK) * BLOCK..k {
             acc.add(z(left, r));
         }
         acc
@@ -701,7 +708,7 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         for left in [true, false] {
             let mut i0 = 1;
             while i0 < m {
-                let i1 = ((i0 / QB + 1) * QB).min(m);
+                let i1 = ((i0 / BLOCK + 1) * BLOCK).min(m);
                 tasks.push((mi, left, i0, i1 - i0));
                 i0 = i1;
             }
@@ -710,7 +717,7 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
     let parts: Vec<f64> = tasks
         .par_iter()
         .map_init(
-            || vec![0.0f64; QB],
+            || vec![0.0f64; BLOCK],
             |w, &(mi, left, i0, len)| {
                 let m = ms[mi];
                 let c = c_at(left, i0);
@@ -766,7 +773,7 @@ mod tests {
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let x = crate::kernels::Points { hi: &s.hi, lo: &s.lo };
         let mean = finite_mean(&y);
-        let ms = [QB, 2 * QB, 3 * QB, QB + 7, 65_536, 99_000];
+        let ms = [BLOCK, 2 * BLOCK, 3 * BLOCK, BLOCK + 7, 65_536, 99_000];
         let got = total_edges_all(&y, mean, &ms, None);
         // the block prefix sums from the interior pass give the same sums
         let (_, ends) = sums_ends(&y, mean, Estimator::Totdev, &[1, 2], true).unwrap();
