@@ -197,7 +197,7 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
     t, devs, ns = _core.dynamic_eval(arr, rate, dt, estimator, start, length, ms, progress)
     E = len(start)
     devs = devs.reshape(E, len(ms))
-    ns = ns.astype(np.int64, copy=False).reshape(E, len(ms))
+    ns = ns.reshape(E, len(ms))  # int64 from the core
     res = DynamicResult(
         epochs=(start + length / 2.0) / rate,
         start=start,

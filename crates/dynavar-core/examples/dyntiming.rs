@@ -3,21 +3,9 @@
 use dynavar_core::dynamic::evaluate;
 use dynavar_core::schedule::{adaptive, fixed, Adaptive};
 use dynavar_core::{DataType, Estimator, Series};
-use std::time::Instant;
 
 mod common;
-
-fn best<R>(what: &str, mut f: impl FnMut() -> R) -> R {
-    let mut t_best = f64::INFINITY;
-    let mut r = None;
-    for _ in 0..5 {
-        let t = Instant::now();
-        r = Some(f());
-        t_best = t_best.min(t.elapsed().as_secs_f64());
-    }
-    println!("{what:<28} {:8.1} ms", t_best * 1e3);
-    r.expect("ran")
-}
+use common::best;
 
 fn main() {
     let n = 1_000_000;

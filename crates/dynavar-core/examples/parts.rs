@@ -1,32 +1,22 @@
 //! Timing of the parts of the octave static path at N = 1e7 (profiling aid): best of 5.
+//! `parts NAME` times only the parts whose name contains NAME.
 use dynavar_core::{compute_data, pyramid, DataType, Estimator, TauSpec};
-use std::time::Instant;
 
 mod common;
 
-fn best<R: Default>(what: &str, mut f: impl FnMut() -> R) -> R {
-    if let Some(only) = std::env::args().nth(1) {
-        if !what.contains(only.as_str()) {
-            return R::default();
-        }
+/// [`common::best`], skipped (returning the default) unless its name contains the first
+/// command-line argument, when there is one.
+fn best<R: Default>(what: &str, f: impl FnMut() -> R) -> R {
+    match std::env::args().nth(1) {
+        Some(only) if !what.contains(only.as_str()) => R::default(),
+        _ => common::best(what, f),
     }
-    let mut t_best = f64::INFINITY;
-    let mut r = None;
-    for _ in 0..5 {
-        let t = Instant::now();
-        r = Some(f());
-        t_best = t_best.min(t.elapsed().as_secs_f64());
-    }
-    println!("{what:<14} {:8.1} ms", t_best * 1e3);
-    r.expect("ran")
 }
 
 fn main() {
     let n = 10_000_000;
     let y = common::uniform(n);
-    best("scan", || dynavar_core::series::scan(&y).unwrap());
-    let mean = dynavar_core::series::finite_mean(&y);
-    best("mean", || dynavar_core::series::finite_mean(&y));
+    let mean = best("scan and mean", || dynavar_core::series::scan_mean(&y).map(|s| s.mean).unwrap_or(0.0));
     let small: Vec<usize> = (0..=14).map(|j| 1usize << j).collect();
     let large: Vec<usize> = (15..=22).map(|j| 1usize << j).collect();
     best("oadev m=1", || pyramid::sums(&y, mean, Estimator::Oadev, &[1]).map(|v| v.len()).unwrap_or(0));

@@ -230,11 +230,6 @@ pub fn scan_mean(data: &[f64]) -> Result<Scan> {
     Ok(Scan { nan: data.len() - n, mean: total.value() / n as f64 })
 }
 
-/// Rejects inf, counts NaN (see [`scan_mean`]).
-pub fn scan(data: &[f64]) -> Result<usize> {
-    scan_mean(data).map(|s| s.nan)
-}
-
 /// Mean of the finite values (0 if there are none).
 pub fn finite_mean(data: &[f64]) -> f64 {
     scan_mean(data).map(|s| s.mean).unwrap_or(0.0)

@@ -105,7 +105,7 @@ fn noise_id<'py>(
     data_type: &str,
     ms: Vec<usize>,
     dmax: u32,
-) -> PyResult<(Bound<'py, PyArray1<i64>>, F64Array<'py>, Vec<&'static str>)> {
+) -> PyResult<(I64Array<'py>, F64Array<'py>, Vec<&'static str>)> {
     let x = data.as_slice()?;
     let ids = run(py, || {
         let dt = DataType::parse(data_type)?;
@@ -231,7 +231,7 @@ fn windows_of(start: &[i64], length: &[i64]) -> Result<Vec<Window>, CoreError> {
 
 /// The surface as numpy arrays; the counts as int64 (the package's integer type), converted in
 /// place (same size and alignment, so the allocation is reused).
-fn surface<'py>(py: Python<'py>, out: DynamicOutput) -> (F64Array<'py>, F64Array<'py>, Bound<'py, PyArray1<i64>>) {
+fn surface<'py>(py: Python<'py>, out: DynamicOutput) -> (F64Array<'py>, F64Array<'py>, I64Array<'py>) {
     let ns: Vec<i64> = out.ns.into_iter().map(|v| i64::try_from(v).unwrap_or(i64::MAX)).collect();
     (out.taus.into_pyarray(py), out.devs.into_pyarray(py), ns.into_pyarray(py))
 }
@@ -252,7 +252,7 @@ fn dynamic_eval<'py>(
     ms: Vec<usize>,
     progress: Option<Py<PyAny>>,
     direct: bool,
-) -> PyResult<(F64Array<'py>, F64Array<'py>, Bound<'py, PyArray1<i64>>)> {
+) -> PyResult<(F64Array<'py>, F64Array<'py>, I64Array<'py>)> {
     let x = data.as_slice()?;
     let (st, ln) = (start.as_slice()?, length.as_slice()?);
     let raised: Mutex<Option<PyErr>> = Mutex::new(None);
