@@ -4,10 +4,11 @@
 //! numerator is a sum of per-position terms `t_i` (`d2(i,m)^2`, `d3(i,m)^2`, or `d3` of the
 //! prefix sums for MVAR), so with the prefix sums `Q[j] = sum_{i<j} t_i` the numerator of any
 //! window is `Q[b] - Q[a]`: O(1) per epoch and tau whatever the window length and hop. On
-//! gap-free records the stride-1 estimators keep `Q` only at every 32nd position (block sums of
-//! the terms, [`range_sums`]) and add each window's partial first and last blocks from the terms
-//! themselves; with gaps, and for the non-overlapping estimators (strided prefix
-//! `Q[j+m] = Q[j] + t_j`), `Q` is kept at every position. TOTVAR adds the ~2m terms that touch
+//! gap-free records the stride-1 estimators keep `Q` only at every 32nd position
+//! ([`surface_gap_free`]: all taus' terms made tile by tile while the tile's points are in cache,
+//! summed per block, each window's partial first and last blocks from sub-block sums); with
+//! gaps, and for the non-overlapping estimators (strided prefix `Q[j+m] = Q[j] + t_j`), `Q` is
+//! kept at every position, one tau at a time. TOTVAR adds the ~2m terms that touch
 //! the window's own mirror images, run along the rates by increments
 //! ([`crate::kernels::total_reflected_fast`]), so an epoch costs O(length), not O(length x taus).
 //!
@@ -175,68 +176,358 @@ fn build_prefix(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, third: bool
     TermPrefix { hi, lo, off, cnt, stride }
 }
 
-/// Terms per block of [`range_sums`].
+/// Terms per block of the gap-free path (block sums accumulated in double-double).
 const G: usize = 32;
+/// Terms per sub-block (partial blocks are made of whole sub-blocks and at most three terms).
+const S: usize = 4;
+/// Term positions per tile of the gap-free path (a multiple of [`G`]).
+const TILE: usize = 1 << 13;
 
-/// Buffers of [`range_sums`], kept across taus (fresh memory costs page faults).
-#[derive(Default)]
-struct RangeWork {
-    terms: Vec<f64>,
-    block_hi: Vec<f64>,
-    block_lo: Vec<f64>,
+/// A pointer for disjoint access from parallel tasks.
+#[derive(Clone, Copy)]
+struct Shared<T>(*mut T);
+// SAFETY: only used through `write`/`read`, whose callers touch disjoint elements.
+unsafe impl<T: Send> Send for Shared<T> {}
+unsafe impl<T: Send> Sync for Shared<T> {}
+
+impl<T: Copy> Shared<T> {
+    fn new(v: &mut [T]) -> Self {
+        Shared(v.as_mut_ptr())
+    }
+
+    /// # Safety
+    /// `i` lies inside the slice this was made from, and no other task touches element `i`
+    /// until the parallel section ends.
+    #[inline(always)]
+    unsafe fn write(self, i: usize, v: T) {
+        // SAFETY: guaranteed by the caller.
+        unsafe { self.0.add(i).write(v) }
+    }
+
+    /// # Safety
+    /// As for [`Shared::write`].
+    #[inline(always)]
+    unsafe fn read(self, i: usize) -> T {
+        // SAFETY: guaranteed by the caller.
+        unsafe { self.0.add(i).read() }
+    }
 }
 
-/// Sums of one tau's `n_terms` terms over many index ranges `[a_e, b_e)`, without a
-/// double-double prefix over every position: the terms are made once (`fill(a, out)` writes the
-/// terms `a .. a + out.len()`), summed in plain f64 per block of [`G`], and the block sums
-/// accumulated in double-double. A range's sum is its partial first block, its whole blocks
-/// (a difference of two accumulated values) and its partial last block, so it contains exactly
-/// its own terms: a huge term outside the range leaves no trace in it. Sums go to `out`.
-fn range_sums(ranges: &[(usize, usize)], n_terms: usize, fill: &(dyn Fn(usize, &mut [f64]) + Sync), w: &mut RangeWork, out: &mut Vec<f64>) {
-    out.clear();
-    let nb = n_terms / G;
-    w.terms.resize(n_terms, 0.0);
-    w.block_hi.resize(nb + 1, 0.0);
-    w.block_lo.resize(nb + 1, 0.0);
-    // terms and block sums, in parallel chunks of whole blocks
-    let per = CHUNK - CHUNK % G;
-    w.terms.par_chunks_mut(per).zip(w.block_hi[1..].par_chunks_mut(per / G)).enumerate().for_each(|(c, (t, bs))| {
-        fill(c * per, t);
-        for (blk, v) in t.chunks_exact(G).zip(bs.iter_mut()) {
-            let mut acc = [0.0f64; 8];
-            for q in blk.chunks_exact(8) {
-                for j in 0..8 {
-                    acc[j] += q[j];
+/// One tau's terms over a tile and its halo, with the partial sums of each block's sub-blocks.
+#[derive(Default)]
+struct TauTile {
+    /// first term position held (a multiple of [`G`])
+    lo: usize,
+    /// terms `lo .. lo + terms.len()`
+    terms: Vec<f64>,
+    /// per sub-block k: the sum of the sub-blocks of its block before it and including it
+    upto: Vec<f64>,
+    /// per sub-block k: the sum of the sub-blocks of its block from it to the block's end
+    from: Vec<f64>,
+    /// sums of the whole blocks
+    blocks: Vec<f64>,
+}
+
+impl TauTile {
+    /// Sum of the terms `[a, next multiple of G)`, from `a`'s sub-block terms and the suffix of
+    /// whole sub-blocks (only terms of that range go into it).
+    #[inline(always)]
+    fn head(&self, a: usize) -> f64 {
+        let u = a.next_multiple_of(S);
+        let r = a - self.lo;
+        let mut s = 0.0;
+        for k in r..u - self.lo {
+            s += self.terms[k];
+        }
+        if u % G != 0 {
+            s += self.from[(u - self.lo) / S];
+        }
+        s
+    }
+
+    /// Sum of the terms `[previous multiple of G, b)`.
+    #[inline(always)]
+    fn tail(&self, b: usize) -> f64 {
+        let v = b - b % S;
+        let mut s = if v % G != 0 { self.upto[(v - self.lo) / S - 1] } else { 0.0 };
+        for k in v - self.lo..b - self.lo {
+            s += self.terms[k];
+        }
+        s
+    }
+}
+
+/// Sub-block sums of whole blocks of `t` and, per block, their running sums both ways
+/// (`upto`: inclusive prefix, `from`: inclusive suffix); returns each block's sum.
+#[inline(always)]
+fn sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [f64]) {
+    const K: usize = G / S;
+    for (((blk, up), fr), bs) in t.chunks_exact(G).zip(upto.chunks_exact_mut(K)).zip(from.chunks_exact_mut(K)).zip(blocks.iter_mut()) {
+        let mut q = [0.0f64; K];
+        for (k, qv) in q.iter_mut().enumerate() {
+            *qv = (blk[k * S] + blk[k * S + 1]) + (blk[k * S + 2] + blk[k * S + 3]);
+        }
+        let mut run = 0.0;
+        for k in 0..K {
+            run += q[k];
+            up[k] = run;
+        }
+        run = 0.0;
+        for k in (0..K).rev() {
+            run += q[k];
+            fr[k] = run;
+        }
+        *bs = ((q[0] + q[1]) + (q[2] + q[3])) + ((q[4] + q[5]) + (q[6] + q[7]));
+    }
+}
+
+wide_fn!(sub_blocks = sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [f64]) -> ());
+
+/// How many points before the end of the window its last interior term starts:
+/// `interior(n, m) = n - interior_shift(m)` for every window long enough for `m`.
+fn interior_shift(est: Estimator, m: usize) -> usize {
+    match est {
+        Estimator::Oadev | Estimator::Totdev => 2 * m,
+        Estimator::Ohdev => 3 * m,
+        Estimator::Mdev | Estimator::Tdev => 3 * m - 1,
+        Estimator::Adev | Estimator::Hdev => unreachable!("strided estimators take the prefix path"),
+    }
+}
+
+/// Indices of `windows` sorted by `key`, and the sorted keys.
+fn sorted_by<T>(windows: &[T], key: impl Fn(&T) -> usize) -> (Vec<usize>, Vec<usize>) {
+    let mut idx: Vec<usize> = (0..windows.len()).collect();
+    if !windows.windows(2).all(|p| key(&p[0]) <= key(&p[1])) {
+        idx.sort_by_key(|&e| key(&windows[e]));
+    }
+    let keys = idx.iter().map(|&e| key(&windows[e])).collect();
+    (idx, keys)
+}
+
+/// Index range of the sorted `keys` that lie in `[lo, hi)`.
+fn key_range(keys: &[usize], lo: usize, hi: usize) -> std::ops::Range<usize> {
+    keys.partition_point(|&k| k < lo)..keys.partition_point(|&k| k < hi)
+}
+
+/// Runs `part(range)` on `0..n` split into `batches` consecutive ranges, and `progress` after
+/// each; false from `progress` stops with [`CoreError::Cancelled`].
+fn in_batches(n: usize, batches: usize, step0: usize, total: usize, progress: &dyn Fn(usize, usize) -> bool, part: impl Fn(std::ops::Range<usize>)) -> Result<()> {
+    for k in 0..batches {
+        part(k * n / batches..(k + 1) * n / batches);
+        if !progress(step0 + k + 1, total) {
+            return Err(CoreError::Cancelled);
+        }
+    }
+    Ok(())
+}
+
+/// One value per worker thread (and one for a caller outside the pool), each on its own cache
+/// lines: buffers made once per thread for a whole run, not once per task.
+struct PerThread<W>(Vec<Padded<std::sync::Mutex<W>>>);
+
+#[repr(align(128))]
+struct Padded<T>(T);
+
+impl<W> PerThread<W> {
+    fn new(init: impl Fn() -> W) -> Self {
+        PerThread((0..=rayon::current_num_threads()).map(|_| Padded(std::sync::Mutex::new(init()))).collect())
+    }
+
+    /// This thread's value (uncontended: no other thread uses its slot).
+    fn get(&self) -> std::sync::MutexGuard<'_, W> {
+        let slot = rayon::current_thread_index().map_or(self.0.len() - 1, |i| i.min(self.0.len() - 1));
+        self.0[slot].0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// The gap-free stride-1 path (every estimator but ADEV and HDEV): every tau's interior sums of
+/// every window, without a prefix array over every position.
+///
+/// 1. In parallel tiles of [`TILE`] term positions, every tau's terms are made from the tile's
+///    points (plus a halo before the tile, where the windows whose points end in the tile have
+///    their last terms) and summed in plain f64 per sub-block of [`S`] and block of [`G`].
+///    Each window that starts in the tile gets its partial first block ("head": from its first
+///    term to the block's end) at every tau, each window whose points end in the tile its
+///    partial last block ("tail"), both from sub-block sums and at most three terms. Heads and
+///    tails are parked in the output rows (`devs`, and `ns` as bits), which step 3 overwrites.
+/// 2. Per tau, the block sums are accumulated in double-double (hi the rounded running sum,
+///    lo its exact rounding errors).
+/// 3. Per window row: its interior sum at each tau is head + (difference of two accumulated
+///    values: its whole blocks) + tail, so it contains exactly its own terms (a huge term outside
+///    the window leaves no trace); a window shorter than two blocks sums its terms directly.
+///    TOTVAR adds its mirror terms; the deviations are written in place.
+#[allow(clippy::too_many_arguments)]
+fn surface_gap_free(
+    series: &Series,
+    prep: &Prepared<'_>,
+    rates: Option<(&[f64], f64)>,
+    est: Estimator,
+    ms: &[usize],
+    windows: &[Window],
+    progress: &dyn Fn(usize, usize) -> bool,
+    devs: &mut [f64],
+    ns: &mut [u64],
+) -> Result<()> {
+    let (x, third, _) = term_source(est, prep);
+    let (t, dt) = (ms.len(), series.data_type);
+    let n_terms: Vec<usize> = ms.iter().map(|&m| interior_terms(est, series.len(), m)).collect();
+    let shift: Vec<usize> = ms.iter().map(|&m| interior_shift(est, m)).collect();
+    // per window: first point, end of its points (first + count), largest factor it holds
+    let span: Vec<(usize, usize, usize)> = windows
+        .iter()
+        .map(|&w| {
+            let (p0, nw) = window_points(w, dt);
+            (p0, p0 + nw, est.max_m(nw))
+        })
+        .collect();
+    // a window's interior term range at tau ti, and whether it holds a whole block (heads and
+    // tails then lie in blocks holding no other part of it)
+    let range = |(p0, end, max_m): (usize, usize, usize), ti: usize| -> Option<(usize, usize, bool)> {
+        if ms[ti] > max_m {
+            return None;
+        }
+        let b = end - shift[ti];
+        Some((p0, b, p0.div_ceil(G) < b / G))
+    };
+    let (by_start, starts) = sorted_by(&span, |s| s.0);
+    let (by_end, ends) = sorted_by(&span, |s| s.1);
+    let tiles = (x.len() + 1).div_ceil(TILE);
+    let mut acc: Vec<(Vec<f64>, Vec<f64>)> = n_terms.iter().map(|&n| (vec![0.0; n / G + 1], Vec::new())).collect();
+    let batches1 = (tiles / 8).clamp(1, t);
+    let batches3 = (windows.len() / 1024).clamp(1, t);
+    let total = batches1 + batches3;
+    let (dp, np) = (Shared::new(devs), Shared::new(ns));
+    {
+        let block_out: Vec<Shared<f64>> = acc.iter_mut().map(|(h, _)| Shared::new(h)).collect();
+        let pool = PerThread::new(TauTile::default);
+        let tile = |c: usize| {
+            let (c0, c1) = (c * TILE, (c + 1) * TILE);
+            let mut guard = pool.get();
+            let tt: &mut TauTile = &mut guard;
+            let heads_here = &by_start[key_range(&starts, c0, c1)];
+            let tails_here = &by_end[key_range(&ends, c0, c1)];
+            for (ti, &m) in ms.iter().enumerate() {
+                let hi = c1.min(n_terms[ti]);
+                tt.lo = c0.saturating_sub(shift[ti]) / G * G;
+                if tt.lo >= hi {
+                    continue;
+                }
+                // every entry is written by the squares below
+                tt.terms.resize(hi - tt.lo, 0.0);
+                if third {
+                    d3_squares(x.hi, x.lo, tt.lo, m, &mut tt.terms);
+                } else {
+                    d2_squares(x.hi, x.lo, tt.lo, m, &mut tt.terms);
+                }
+                let whole = tt.terms.len() / G * (G / S);
+                tt.upto.resize(tt.terms.len() / S, 0.0);
+                tt.from.resize(whole, 0.0);
+                tt.blocks.resize(tt.terms.len() / G, 0.0);
+                {
+                    let TauTile { terms, upto, from, blocks, .. } = tt;
+                    sub_blocks(terms, &mut upto[..whole], from, blocks);
+                    // the last, partial block (the end of the terms): only tails lie in it
+                    let mut run = 0.0;
+                    for k in whole..upto.len() {
+                        let q = &terms[k * S..k * S + S];
+                        run += (q[0] + q[1]) + (q[2] + q[3]);
+                        upto[k] = run;
+                    }
+                }
+                // the halo's blocks belong to earlier tiles; this tile's own are stored
+                let own = (c0 - tt.lo) / G;
+                for (j, &v) in tt.blocks.iter().enumerate().skip(own) {
+                    // SAFETY: block lo/G + j lies in this tile, which alone writes it; it is a
+                    // whole block of terms, so lo/G + j + 1 <= n/G
+                    unsafe { block_out[ti].write(tt.lo / G + j + 1, v) };
+                }
+                // heads of the windows whose first term lies in the tile
+                for &e in heads_here {
+                    if let Some((a, _, true)) = range(span[e], ti) {
+                        if a % G != 0 {
+                            // SAFETY: entry (e, ti) is written by the one tile holding a
+                            unsafe { dp.write(e * t + ti, tt.head(a)) };
+                        }
+                    }
+                }
+                // tails of the windows whose points end in the tile (their last terms lie in
+                // the tile or its halo)
+                for &e in tails_here {
+                    if let Some((_, b, true)) = range(span[e], ti) {
+                        if b % G != 0 {
+                            // SAFETY: entry (e, ti) is written by the one tile holding the end
+                            unsafe { np.write(e * t + ti, tt.tail(b).to_bits()) };
+                        }
+                    }
                 }
             }
-            *v = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+        };
+        in_batches(tiles, batches1, 0, total, progress, |r| r.into_par_iter().for_each(tile))?;
+    }
+    // double-double accumulation of each tau's block sums
+    acc.par_iter_mut().for_each(|(bh, bl)| {
+        bl.resize(bh.len(), 0.0);
+        let (mut h, mut l) = (0.0f64, 0.0f64);
+        for (hv, lv) in bh.iter_mut().zip(bl.iter_mut()) {
+            let (s, e) = two_sum(h, *hv);
+            h = s;
+            l += e;
+            *hv = h;
+            *lv = l;
         }
     });
-    // accumulated in double-double: hi the rounded running sum, lo its exact rounding errors
-    let (mut h, mut l) = (0.0f64, 0.0f64);
-    w.block_lo[0] = 0.0;
-    for j in 1..=nb {
-        let (s, e) = two_sum(h, w.block_hi[j]);
-        h = s;
-        l += e;
-        w.block_hi[j] = h;
-        w.block_lo[j] = l;
+    // variance = scale * sum / n
+    let scale: Vec<f64> = ms.iter().map(|&m| variance_from(est, m, series.tau0, series.unit2, SumN { sum: 1.0, n: 1 })).collect();
+    let want_total = est == Estimator::Totdev;
+    let row = |rbuf: &mut Vec<f64>, e: usize| {
+        let s = span[e];
+        let (p0, nw) = (s.0, s.1 - s.0);
+        for ti in 0..t {
+            let i = e * t + ti;
+            let (mut value, mut count) = (f64::NAN, 0u64);
+            if let Some((a, b, blocked)) = range(s, ti) {
+                let m = ms[ti];
+                let mut sum = if !blocked {
+                    if third {
+                        crate::kernels::d3_block(x.hi, x.lo, a, b - a, m)
+                    } else {
+                        crate::kernels::d2_block(x.hi, x.lo, a, b - a, m)
+                    }
+                } else {
+                    // SAFETY: row e is this task's alone; its entries hold head and tail
+                    let (head, tail) = unsafe { (dp.read(i), f64::from_bits(np.read(i))) };
+                    let (bh, bl) = &acc[ti];
+                    let (ca, cb) = (a.div_ceil(G), b / G);
+                    let (d, r) = two_sum(bh[cb], -bh[ca]);
+                    (d + ((r + (bl[cb] - bl[ca])) + (head + tail))).max(0.0)
+                };
+                let mut n = (b - a) as u64;
+                if want_total {
+                    let r = total_reflected_fast(x, rates, &series.gaps, p0, nw, m, rbuf);
+                    sum += r.sum;
+                    n += r.n;
+                }
+                if n >= 2 {
+                    value = (scale[ti] * sum / n as f64).sqrt();
+                    count = n;
+                }
+            }
+            // SAFETY: row e is this task's alone
+            unsafe {
+                dp.write(i, value);
+                np.write(i, count);
+            }
+        }
+    };
+    in_batches(windows.len(), batches3, batches1, total, progress, |r| r.into_par_iter().with_min_len(64).for_each_init(Vec::new, row))
+}
+
+/// Interior terms of a record of `n` points at factor `m`.
+fn interior_terms(est: Estimator, n: usize, m: usize) -> usize {
+    match est {
+        Estimator::Totdev => n.saturating_sub(2 * m),
+        other => other.terms(n, m),
     }
-    w.block_hi[0] = 0.0;
-    let (t, bh, bl) = (&w.terms, &w.block_hi, &w.block_lo);
-    out.par_extend(ranges.par_iter().with_min_len(1024).map(|&(a, b)| {
-        if a >= b {
-            return 0.0;
-        }
-        let (ca, cb) = (a.div_ceil(G), b / G);
-        if ca >= cb {
-            return t[a..b].iter().sum::<f64>();
-        }
-        let head: f64 = t[a..ca * G].iter().sum();
-        let tail: f64 = t[cb * G..b].iter().sum();
-        let (d, e) = two_sum(bh[cb], -bh[ca]);
-        (d + ((e + (bl[cb] - bl[ca])) + (head + tail))).max(0.0)
-    }));
 }
 
 /// Points of window `w`: (first point, number of points).
@@ -274,11 +565,8 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     // written below
     let mut devs = vec![0.0f64; e * t];
     let mut ns = vec![0u64; e * t];
-    let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(e);
     let (x, third, span) = term_source(est, &prep);
     let gaps = &series.gaps;
-    let mut buf = (Vec::new(), Vec::new());
-    let (mut work, mut sums) = (RangeWork::default(), Vec::new());
     // TOTVAR's mirror terms run along the rates (one array of the record's length)
     let want_rates = est == Estimator::Totdev && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M);
     let derived = (want_rates && raw.is_none()).then(|| crate::kernels::rates(prep.points()));
@@ -289,8 +577,16 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     } else {
         derived.as_deref().map(|z| (z, 0.0))
     };
+    let strided = matches!(est, Estimator::Adev | Estimator::Hdev);
+    if gaps.is_none() && !strided {
+        surface_gap_free(series, &prep, rates, est, ms, windows, progress, &mut devs, &mut ns)?;
+        return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * series.tau0).collect(), devs, ns });
+    }
+    // with gaps, or strided: a prefix over every term position, per tau
+    let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(e);
+    let mut buf = (Vec::new(), Vec::new());
     for (ti, &m) in ms.iter().enumerate() {
-        let stride = if matches!(est, Estimator::Adev | Estimator::Hdev) { m } else { 1 };
+        let stride = if strided { m } else { 1 };
         // the prefix runs over every term position: TOTVAR's interior terms are the Allan terms,
         // and the strided estimators chain the positions of each residue class
         let prefix_est = match est {
@@ -299,7 +595,6 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
             other => other,
         };
         let n_terms = prefix_est.terms(series.len(), m);
-        let fast = gaps.is_none() && stride == 1;
         if n_terms == 0 {
             for row in devs.chunks_mut(t) {
                 row[ti] = f64::NAN;
@@ -313,31 +608,9 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                 if m > est.max_m(nw) {
                     return (p0, p0);
                 }
-                // TOTVAR's interior terms are the Allan terms inside the window
-                let k = if matches!(est, Estimator::Totdev) { nw.saturating_sub(2 * m) } else { est.terms(nw, m) };
-                (p0, p0 + k)
+                (p0, p0 + interior_terms(est, nw, m))
             }));
-            // interior term sums per window: from block sums (gap-free, stride 1) or the prefix
-            let pre = if fast {
-                let fill = |a: usize, out: &mut [f64]| {
-                    if third {
-                        d3_squares(x.hi, x.lo, a, m, out);
-                    } else {
-                        d2_squares(x.hi, x.lo, a, m, out);
-                    }
-                };
-                range_sums(&ranges, n_terms, &fill, &mut work, &mut sums);
-                None
-            } else {
-                Some(build_prefix(x, gaps, m, stride, third, span, n_terms, std::mem::take(&mut buf)))
-            };
-            let inner = |ei: usize| -> SumN {
-                let (a, b) = ranges[ei];
-                match &pre {
-                    None => SumN { sum: sums[ei], n: (b - a) as u64 },
-                    Some(p) => p.range(a, b - a),
-                }
-            };
+            let pre = build_prefix(x, gaps, m, stride, third, span, n_terms, std::mem::take(&mut buf));
             devs.par_chunks_mut(t)
                 .zip(ns.par_chunks_mut(t))
                 .zip(windows.par_iter())
@@ -349,7 +622,8 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                     if m > est.max_m(nw) {
                         return;
                     }
-                    let mut s = inner(ei);
+                    let (a, b) = ranges[ei];
+                    let mut s = pre.range(a, b - a);
                     if matches!(est, Estimator::Totdev) {
                         let r = total_reflected_fast(prep.points(), rates, gaps, p0, nw, m, rbuf);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };
@@ -359,9 +633,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                         nrow[ti] = s.n;
                     }
                 });
-            if let Some(pre) = pre {
-                buf = (pre.hi, pre.lo);
-            }
+            buf = (pre.hi, pre.lo);
         }
         if !progress(ti + 1, t) {
             return Err(CoreError::Cancelled);
@@ -438,6 +710,36 @@ mod tests {
                     let direct = evaluate_direct(y, 2.0, dt, est, &ms, w).unwrap();
                     close(&fast, &direct, 1e-12);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn tiles_heads_tails_and_short_windows() {
+        // windows whose ends fall on both sides of tile and block boundaries, windows too short
+        // to hold a whole block, and ends out of order (a long window before short ones), on a
+        // record with a bias, a drift and an outlier that lies outside some windows
+        let n = 3 * TILE + 777;
+        let mut y = lcg_normal(n, 11);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 1e-3 * i as f64;
+        }
+        y[TILE + 5] += 1e7;
+        let mut w = Vec::new();
+        for start in (TILE - 70..TILE + 70).step_by(7) {
+            for len in [5usize, 33, 64, 65, 100, 700, 2500, 9000] {
+                w.push(Window { start, len });
+            }
+        }
+        w.push(Window { start: 100, len: 3 * TILE });
+        w.push(Window { start: 101, len: 40 });
+        let ms = [1usize, 2, 3, 16, 31, 32, 33, 100, 1000, 4000];
+        for dt in [DataType::Rate, DataType::Angle] {
+            let s = Series::new(&y, 1.0, dt).unwrap();
+            for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Tdev, Estimator::Totdev] {
+                let fast = evaluate(&s, est, &ms, &w, &|_, _| true).unwrap();
+                let direct = evaluate_direct(&y, 1.0, dt, est, &ms, &w).unwrap();
+                close(&fast, &direct, 1e-12);
             }
         }
     }

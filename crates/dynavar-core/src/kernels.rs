@@ -146,8 +146,8 @@ wide_fn!(
     pub d3_squares = d3_squares_body(h: &[f64], l: &[f64], a: usize, m: usize, out: &mut [f64]) -> ()
 );
 
-wide_fn!(d2_block = d2_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64);
-wide_fn!(d3_block = d3_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64);
+wide_fn!(pub(crate) d2_block = d2_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64);
+wide_fn!(pub(crate) d3_block = d3_block_body(h: &[f64], l: &[f64], a: usize, len: usize, m: usize) -> f64);
 
 /// Runs `f(lo, hi)` over `0..n` in chunks (in parallel when there are several) and adds the
 /// partials in chunk order.
