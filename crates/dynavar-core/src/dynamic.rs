@@ -5,7 +5,7 @@
 //! prefix sums for MVAR), so with the prefix sums `Q[j] = sum_{i<j} t_i` the numerator of any
 //! window is `Q[b] - Q[a]`: O(1) per epoch and tau whatever the window length and hop. On
 //! gap-free records the stride-1 estimators keep `Q` only at every 32nd position
-//! ([`surface_gap_free`]: all taus' terms made tile by tile while the tile's points are in cache,
+//! (`surface_gap_free`: all taus' terms made tile by tile while the tile's points are in cache,
 //! summed per block, each window's partial first and last blocks from sub-block sums); with
 //! gaps, and for the non-overlapping estimators (strided prefix `Q[j+m] = Q[j] + t_j`), `Q` is
 //! kept at every position, one tau at a time. TOTVAR adds the ~2m terms that touch
@@ -245,6 +245,12 @@ impl TauTile {
         s
     }
 
+    /// Sum of the terms `[a, b)` (a short window's whole range).
+    #[inline(always)]
+    fn sum(&self, a: usize, b: usize) -> f64 {
+        self.terms[a - self.lo..b - self.lo].iter().sum()
+    }
+
     /// Sum of the terms `[previous multiple of G, b)`.
     #[inline(always)]
     fn tail(&self, b: usize) -> f64 {
@@ -294,19 +300,53 @@ fn interior_shift(est: Estimator, m: usize) -> usize {
     }
 }
 
-/// Indices of `windows` sorted by `key`, and the sorted keys.
-fn sorted_by<T>(windows: &[T], key: impl Fn(&T) -> usize) -> (Vec<usize>, Vec<usize>) {
-    let mut idx: Vec<usize> = (0..windows.len()).collect();
-    if !windows.windows(2).all(|p| key(&p[0]) <= key(&p[1])) {
-        idx.sort_by_key(|&e| key(&windows[e]));
-    }
-    let keys = idx.iter().map(|&e| key(&windows[e])).collect();
-    (idx, keys)
+/// Windows in the order of a key (their first point, or the end of their points): the windows
+/// themselves when they are already in that order (schedules usually are), else a sorted index.
+enum Order {
+    Identity,
+    Sorted { idx: Vec<usize>, keys: Vec<usize> },
 }
 
-/// Index range of the sorted `keys` that lie in `[lo, hi)`.
-fn key_range(keys: &[usize], lo: usize, hi: usize) -> std::ops::Range<usize> {
-    keys.partition_point(|&k| k < lo)..keys.partition_point(|&k| k < hi)
+impl Order {
+    fn new(n: usize, key: impl Fn(usize) -> usize) -> Self {
+        if (1..n).all(|e| key(e - 1) <= key(e)) {
+            return Order::Identity;
+        }
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by_key(|&e| key(e));
+        let keys = idx.iter().map(|&e| key(e)).collect();
+        Order::Sorted { idx, keys }
+    }
+
+    /// Calls `f(e)` for every window whose key lies in `[lo, hi)`.
+    fn each(&self, n: usize, key: impl Fn(usize) -> usize, lo: usize, hi: usize, mut f: impl FnMut(usize)) {
+        match self {
+            Order::Identity => {
+                let first = partition(n, |e| key(e) < lo);
+                let end = partition(n, |e| key(e) < hi);
+                (first..end).for_each(f);
+            }
+            Order::Sorted { idx, keys } => {
+                let first = keys.partition_point(|&k| k < lo);
+                let end = keys.partition_point(|&k| k < hi);
+                idx[first..end].iter().for_each(|&e| f(e));
+            }
+        }
+    }
+}
+
+/// The first `e` in `0..n` for which `pred` is false (`pred` true then false along `0..n`).
+fn partition(n: usize, pred: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (0usize, n);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if pred(mid) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 /// Runs `part(range)` on `0..n` split into `batches` consecutive ranges, and `progress` after
@@ -340,6 +380,124 @@ impl<W> PerThread<W> {
     }
 }
 
+/// Samples between the exact points kept by [`PointSource::Rates`].
+const STEP: usize = 1024;
+
+/// Where the gap-free path takes a tile's points from.
+pub(crate) enum PointSource<'a> {
+    /// A prepared series (TOTVAR's mirror terms read it as well).
+    Series(Points<'a>),
+    /// Gap-free rates: each tile's points are made from `y - offset`, starting from the exact
+    /// point (double-double) kept at every [`STEP`]-th position, and put on the tile's own grid.
+    Rates { y: &'a [f64], offset: f64, starts: Vec<Dd> },
+    /// Gap-free angles: each tile's points copied and put on the tile's own grid.
+    Angles(&'a [f64]),
+}
+
+impl<'a> PointSource<'a> {
+    /// The rate form: the exact points `x_{k STEP}` of `x_0 = 0, x_{j+1} = x_j + (y_j - offset)`,
+    /// from per-step double-double sums (four lanes each) accumulated in double-double.
+    pub(crate) fn rates(y: &'a [f64], offset: f64) -> Self {
+        let sums: Vec<Dd> = y
+            .par_chunks(STEP)
+            .map(|c| {
+                let (mut h, mut l) = ([0.0f64; 4], [0.0f64; 4]);
+                let full = c.len() - c.len() % 4;
+                for q in c[..full].chunks_exact(4) {
+                    for j in 0..4 {
+                        let (dh, dl) = two_sum(q[j], -offset);
+                        let (s, e) = two_sum(h[j], dh);
+                        h[j] = s;
+                        l[j] += e + dl;
+                    }
+                }
+                let mut t = Dd::ZERO;
+                for j in 0..4 {
+                    t.add_dd(Dd::new(h[j], l[j]));
+                }
+                for &v in &c[full..] {
+                    t.add(v);
+                    t.add(-offset);
+                }
+                t
+            })
+            .collect();
+        let mut starts = Vec::with_capacity(sums.len() + 1);
+        let mut run = Dd::ZERO;
+        starts.push(run);
+        for s in sums {
+            run.add_dd(s);
+            starts.push(run);
+        }
+        PointSource::Rates { y, offset, starts }
+    }
+
+    /// Points `from .. to` into `buf` (index 0 = point `from`), split on their own grid.
+    fn fill(&self, from: usize, to: usize, buf: &mut LocalPoints) {
+        let n = to - from;
+        buf.hi.resize(n, 0.0);
+        buf.lo.resize(n, 0.0);
+        match self {
+            PointSource::Series(_) => unreachable!("a series is read in place"),
+            PointSource::Angles(x) => {
+                buf.hi.copy_from_slice(&x[from..to]);
+                buf.lo.fill(0.0);
+            }
+            PointSource::Rates { y, offset, starts } => {
+                let q = from / STEP * STEP;
+                let s = starts[from / STEP];
+                let (mut ah, mut al) = (s.hi, s.lo);
+                for &v in &y[q..from] {
+                    let (dh, dl) = two_sum(v, -offset);
+                    let (s, e) = two_sum(ah, dh);
+                    ah = s;
+                    al += e + dl;
+                }
+                buf.hi[0] = ah;
+                buf.lo[0] = al;
+                for (k, &v) in y[from..to - 1].iter().enumerate() {
+                    let (dh, dl) = two_sum(v, -offset);
+                    let (s, e) = two_sum(ah, dh);
+                    ah = s;
+                    al += e + dl;
+                    buf.hi[k + 1] = ah;
+                    buf.lo[k + 1] = al;
+                }
+            }
+        }
+        crate::series::split_local(&mut buf.hi, &mut buf.lo);
+    }
+}
+
+/// A tile's points (see [`PointSource`]).
+#[derive(Default)]
+struct LocalPoints {
+    hi: Vec<f64>,
+    lo: Vec<f64>,
+}
+
+/// The per-thread buffers of the tile pass.
+#[derive(Default)]
+struct TileWork {
+    tau: TauTile,
+    points: LocalPoints,
+}
+
+/// TOTVAR's view of a prepared series: its points, the rates with their offset (if kept) and
+/// its gaps.
+pub(crate) type Mirror<'a> = (Points<'a>, Option<(&'a [f64], f64)>, &'a Gaps);
+
+/// What the gap-free path needs of the record besides its points.
+pub(crate) struct Record<'a> {
+    /// number of angle points
+    pub npts: usize,
+    pub data_type: DataType,
+    pub tau0: f64,
+    pub unit2: f64,
+    /// for TOTVAR
+    pub mirror: Option<Mirror<'a>>,
+}
+
 /// The gap-free stride-1 path (every estimator but ADEV and HDEV): every tau's interior sums of
 /// every window, without a prefix array over every position.
 ///
@@ -348,19 +506,19 @@ impl<W> PerThread<W> {
 ///    their last terms) and summed in plain f64 per sub-block of [`S`] and block of [`G`].
 ///    Each window that starts in the tile gets its partial first block ("head": from its first
 ///    term to the block's end) at every tau, each window whose points end in the tile its
-///    partial last block ("tail"), both from sub-block sums and at most three terms. Heads and
-///    tails are parked in the output rows (`devs`, and `ns` as bits), which step 3 overwrites.
+///    partial last block ("tail"), both from sub-block sums and at most three terms; a window
+///    too short to hold a whole block gets its whole sum there. Heads and tails are parked in
+///    the output rows (`devs`, and `ns` as bits), which step 3 overwrites.
 /// 2. Per tau, the block sums are accumulated in double-double (hi the rounded running sum,
 ///    lo its exact rounding errors).
 /// 3. Per window row: its interior sum at each tau is head + (difference of two accumulated
 ///    values: its whole blocks) + tail, so it contains exactly its own terms (a huge term outside
-///    the window leaves no trace); a window shorter than two blocks sums its terms directly.
-///    TOTVAR adds its mirror terms; the deviations are written in place.
+///    the window leaves no trace). TOTVAR adds its mirror terms; the deviations are written in
+///    place.
 #[allow(clippy::too_many_arguments)]
 fn surface_gap_free(
-    series: &Series,
-    prep: &Prepared<'_>,
-    rates: Option<(&[f64], f64)>,
+    rec: &Record<'_>,
+    src: &PointSource<'_>,
     est: Estimator,
     ms: &[usize],
     windows: &[Window],
@@ -368,18 +526,17 @@ fn surface_gap_free(
     devs: &mut [f64],
     ns: &mut [u64],
 ) -> Result<()> {
-    let (x, third, _) = term_source(est, prep);
-    let (t, dt) = (ms.len(), series.data_type);
-    let n_terms: Vec<usize> = ms.iter().map(|&m| interior_terms(est, series.len(), m)).collect();
+    let third = matches!(est, Estimator::Ohdev | Estimator::Mdev | Estimator::Tdev);
+    let (t, dt, ne) = (ms.len(), rec.data_type, windows.len());
+    let n_terms: Vec<usize> = ms.iter().map(|&m| interior_terms(est, rec.npts, m)).collect();
     let shift: Vec<usize> = ms.iter().map(|&m| interior_shift(est, m)).collect();
+    // points a term reaches beyond its first
+    let reach: Vec<usize> = ms.iter().map(|&m| if third { 3 * m } else { 2 * m }).collect();
     // per window: first point, end of its points (first + count), largest factor it holds
-    let span: Vec<(usize, usize, usize)> = windows
-        .iter()
-        .map(|&w| {
-            let (p0, nw) = window_points(w, dt);
-            (p0, p0 + nw, est.max_m(nw))
-        })
-        .collect();
+    let span = |e: usize| -> (usize, usize, usize) {
+        let (p0, nw) = window_points(windows[e], dt);
+        (p0, p0 + nw, est.max_m(nw))
+    };
     // a window's interior term range at tau ti, and whether it holds a whole block (heads and
     // tails then lie in blocks holding no other part of it)
     let range = |(p0, end, max_m): (usize, usize, usize), ti: usize| -> Option<(usize, usize, bool)> {
@@ -389,42 +546,70 @@ fn surface_gap_free(
         let b = end - shift[ti];
         Some((p0, b, p0.div_ceil(G) < b / G))
     };
-    let (by_start, starts) = sorted_by(&span, |s| s.0);
-    let (by_end, ends) = sorted_by(&span, |s| s.1);
-    let tiles = (x.len() + 1).div_ceil(TILE);
-    let mut acc: Vec<(Vec<f64>, Vec<f64>)> = n_terms.iter().map(|&n| (vec![0.0; n / G + 1], Vec::new())).collect();
-    let batches1 = (tiles / 8).clamp(1, t);
-    let batches3 = (windows.len() / 1024).clamp(1, t);
+    let start_key = |e: usize| window_points(windows[e], dt).0;
+    let end_key = |e: usize| {
+        let (p0, nw) = window_points(windows[e], dt);
+        p0 + nw
+    };
+    let (by_start, by_end) = (Order::new(ne, start_key), Order::new(ne, end_key));
+    let tiles = (rec.npts + 1).div_ceil(TILE);
+    // every tau's block sums in one allocation (tau ti's at base[ti]..base[ti + 1]), their
+    // double-double accumulation's low parts in another
+    let base: Vec<usize> = std::iter::once(0)
+        .chain(n_terms.iter().scan(0, |s, &n| {
+            *s += n / G + 1;
+            Some(*s)
+        }))
+        .collect();
+    let mut acc_hi = vec![0.0f64; base[t]];
+    // progress after each part (at most one per tau); parts large enough that the threads'
+    // wake-ups between them cost nothing noticeable
+    let batches1 = (tiles / 64).clamp(1, t);
+    let batches3 = (ne / 16384).clamp(1, t);
     let total = batches1 + batches3;
     let (dp, np) = (Shared::new(devs), Shared::new(ns));
     {
-        let block_out: Vec<Shared<f64>> = acc.iter_mut().map(|(h, _)| Shared::new(h)).collect();
-        let pool = PerThread::new(TauTile::default);
+        let block_out = Shared::new(&mut acc_hi);
+        let pool = PerThread::new(TileWork::default);
+        let (max_shift, max_reach) = (shift.iter().copied().max().unwrap_or(0), reach.iter().copied().max().unwrap_or(0));
         let tile = |c: usize| {
             let (c0, c1) = (c * TILE, (c + 1) * TILE);
             let mut guard = pool.get();
-            let tt: &mut TauTile = &mut guard;
-            let heads_here = &by_start[key_range(&starts, c0, c1)];
-            let tails_here = &by_end[key_range(&ends, c0, c1)];
+            let TileWork { tau: tt, points } = &mut *guard;
+            // the tile's points: from the first term any tau needs here to the last point the
+            // tile's terms reach
+            let (x, pbase) = match src {
+                PointSource::Series(x) => (*x, 0),
+                _ => {
+                    let from = c0.saturating_sub(max_shift + 2 * G) / G * G;
+                    let to = rec.npts.min(c1 + max_reach);
+                    if from >= to {
+                        return;
+                    }
+                    src.fill(from, to, points);
+                    (Points { hi: &points.hi, lo: &points.lo }, from)
+                }
+            };
             for (ti, &m) in ms.iter().enumerate() {
                 let hi = c1.min(n_terms[ti]);
-                tt.lo = c0.saturating_sub(shift[ti]) / G * G;
+                // two blocks more than the tails need: a short window's whole range
+                tt.lo = c0.saturating_sub(shift[ti] + 2 * G) / G * G;
                 if tt.lo >= hi {
                     continue;
                 }
                 // every entry is written by the squares below
                 tt.terms.resize(hi - tt.lo, 0.0);
                 if third {
-                    d3_squares(x.hi, x.lo, tt.lo, m, &mut tt.terms);
+                    d3_squares(x.hi, x.lo, tt.lo - pbase, m, &mut tt.terms);
                 } else {
-                    d2_squares(x.hi, x.lo, tt.lo, m, &mut tt.terms);
+                    d2_squares(x.hi, x.lo, tt.lo - pbase, m, &mut tt.terms);
                 }
                 let whole = tt.terms.len() / G * (G / S);
                 tt.upto.resize(tt.terms.len() / S, 0.0);
                 tt.from.resize(whole, 0.0);
                 tt.blocks.resize(tt.terms.len() / G, 0.0);
                 {
-                    let TauTile { terms, upto, from, blocks, .. } = tt;
+                    let TauTile { terms, upto, from, blocks, .. } = &mut *tt;
                     sub_blocks(terms, &mut upto[..whole], from, blocks);
                     // the last, partial block (the end of the terms): only tails lie in it
                     let mut run = 0.0;
@@ -439,34 +624,48 @@ fn surface_gap_free(
                 for (j, &v) in tt.blocks.iter().enumerate().skip(own) {
                     // SAFETY: block lo/G + j lies in this tile, which alone writes it; it is a
                     // whole block of terms, so lo/G + j + 1 <= n/G
-                    unsafe { block_out[ti].write(tt.lo / G + j + 1, v) };
+                    unsafe { block_out.write(base[ti] + tt.lo / G + j + 1, v) };
                 }
                 // heads of the windows whose first term lies in the tile
-                for &e in heads_here {
-                    if let Some((a, _, true)) = range(span[e], ti) {
+                by_start.each(ne, start_key, c0, c1, |e| {
+                    if let Some((a, _, true)) = range(span(e), ti) {
                         if a % G != 0 {
                             // SAFETY: entry (e, ti) is written by the one tile holding a
                             unsafe { dp.write(e * t + ti, tt.head(a)) };
                         }
                     }
-                }
-                // tails of the windows whose points end in the tile (their last terms lie in
-                // the tile or its halo)
-                for &e in tails_here {
-                    if let Some((_, b, true)) = range(span[e], ti) {
-                        if b % G != 0 {
-                            // SAFETY: entry (e, ti) is written by the one tile holding the end
-                            unsafe { np.write(e * t + ti, tt.tail(b).to_bits()) };
-                        }
+                });
+                // tails (or whole sums of short windows) of the windows whose points end in
+                // the tile: their last terms lie in the tile or its halo
+                by_end.each(ne, end_key, c0, c1, |e| {
+                    if let Some((a, b, blocked)) = range(span(e), ti) {
+                        let v = if !blocked {
+                            tt.sum(a, b)
+                        } else if b % G != 0 {
+                            tt.tail(b)
+                        } else {
+                            return;
+                        };
+                        // SAFETY: entry (e, ti) is written by the one tile holding the end
+                        unsafe { np.write(e * t + ti, v.to_bits()) };
                     }
-                }
+                });
             }
         };
         in_batches(tiles, batches1, 0, total, progress, |r| r.into_par_iter().for_each(tile))?;
     }
     // double-double accumulation of each tau's block sums
-    acc.par_iter_mut().for_each(|(bh, bl)| {
-        bl.resize(bh.len(), 0.0);
+    let mut acc_lo = vec![0.0f64; base[t]];
+    let mut parts: Vec<(&mut [f64], &mut [f64])> = Vec::with_capacity(t);
+    let (mut rest_hi, mut rest_lo) = (&mut acc_hi[..], &mut acc_lo[..]);
+    for ti in 0..t {
+        let len = base[ti + 1] - base[ti];
+        let (h, rh) = rest_hi.split_at_mut(len);
+        let (l, rl) = rest_lo.split_at_mut(len);
+        parts.push((h, l));
+        (rest_hi, rest_lo) = (rh, rl);
+    }
+    parts.into_par_iter().for_each(|(bh, bl)| {
         let (mut h, mut l) = (0.0f64, 0.0f64);
         for (hv, lv) in bh.iter_mut().zip(bl.iter_mut()) {
             let (s, e) = two_sum(h, *hv);
@@ -477,33 +676,30 @@ fn surface_gap_free(
         }
     });
     // variance = scale * sum / n
-    let scale: Vec<f64> = ms.iter().map(|&m| variance_from(est, m, series.tau0, series.unit2, SumN { sum: 1.0, n: 1 })).collect();
-    let want_total = est == Estimator::Totdev;
+    let scale: Vec<f64> = ms.iter().map(|&m| variance_from(est, m, rec.tau0, rec.unit2, SumN { sum: 1.0, n: 1 })).collect();
+    let mirror = if est == Estimator::Totdev { rec.mirror } else { None };
     let row = |rbuf: &mut Vec<f64>, e: usize| {
-        let s = span[e];
+        let s = span(e);
         let (p0, nw) = (s.0, s.1 - s.0);
         for ti in 0..t {
             let i = e * t + ti;
             let (mut value, mut count) = (f64::NAN, 0u64);
             if let Some((a, b, blocked)) = range(s, ti) {
                 let m = ms[ti];
+                // SAFETY: row e is this task's alone; its entries hold head and tail (or the
+                // whole sum of a short window)
+                let (head, tail) = unsafe { (dp.read(i), f64::from_bits(np.read(i))) };
                 let mut sum = if !blocked {
-                    if third {
-                        crate::kernels::d3_block(x.hi, x.lo, a, b - a, m)
-                    } else {
-                        crate::kernels::d2_block(x.hi, x.lo, a, b - a, m)
-                    }
+                    tail
                 } else {
-                    // SAFETY: row e is this task's alone; its entries hold head and tail
-                    let (head, tail) = unsafe { (dp.read(i), f64::from_bits(np.read(i))) };
-                    let (bh, bl) = &acc[ti];
+                    let (bh, bl) = (&acc_hi[base[ti]..base[ti + 1]], &acc_lo[base[ti]..base[ti + 1]]);
                     let (ca, cb) = (a.div_ceil(G), b / G);
                     let (d, r) = two_sum(bh[cb], -bh[ca]);
                     (d + ((r + (bl[cb] - bl[ca])) + (head + tail))).max(0.0)
                 };
                 let mut n = (b - a) as u64;
-                if want_total {
-                    let r = total_reflected_fast(x, rates, &series.gaps, p0, nw, m, rbuf);
+                if let Some((x, rates, gaps)) = mirror {
+                    let r = total_reflected_fast(x, rates, gaps, p0, nw, m, rbuf);
                     sum += r.sum;
                     n += r.n;
                 }
@@ -519,7 +715,7 @@ fn surface_gap_free(
             }
         }
     };
-    in_batches(windows.len(), batches3, batches1, total, progress, |r| r.into_par_iter().with_min_len(64).for_each_init(Vec::new, row))
+    in_batches(ne, batches3, batches1, total, progress, |r| r.into_par_iter().with_min_len(64).for_each_init(Vec::new, row))
 }
 
 /// Interior terms of a record of `n` points at factor `m`.
@@ -538,6 +734,42 @@ fn window_points(w: Window, dt: DataType) -> (usize, usize) {
     }
 }
 
+/// Every window must lie inside the record of `n_in` input samples.
+fn check_windows(windows: &[Window], n_in: usize) -> Result<()> {
+    for w in windows {
+        if w.start + w.len > n_in || w.len == 0 {
+            return Err(CoreError::invalid("window", format!("{}..{}", w.start, w.start + w.len), format!("lies outside the record of {n_in} samples")));
+        }
+    }
+    Ok(())
+}
+
+/// The fast path from the input samples themselves (rate or angle, sampled at `rate` Hz): for
+/// the overlapping Allan and Hadamard variances of a gap-free record the points are made tile
+/// by tile as the engine needs them (no angle series of the record's length is kept; see
+/// `PointSource`); otherwise the series is prepared and [`evaluate_with`] runs.
+pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
+    if matches!(est, Estimator::Oadev | Estimator::Ohdev) {
+        let tau0 = crate::series::check_rate(rate)?;
+        let scan = crate::series::scan_mean(data)?;
+        if scan.nan == 0 {
+            check_windows(windows, data.len())?;
+            let (src, npts, unit2) = match dt {
+                DataType::Rate => (PointSource::rates(data, scan.mean), data.len() + 1, 1.0),
+                DataType::Angle => (PointSource::Angles(data), data.len(), 1.0 / (tau0 * tau0)),
+            };
+            let rec = Record { npts, data_type: dt, tau0, unit2, mirror: None };
+            let (t, e) = (ms.len(), windows.len());
+            let (mut devs, mut ns) = (vec![0.0f64; e * t], vec![0u64; e * t]);
+            surface_gap_free(&rec, &src, est, ms, windows, progress, &mut devs, &mut ns)?;
+            return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * tau0).collect(), devs, ns });
+        }
+    }
+    let series = Series::new(data, rate, dt)?;
+    let raw = (dt == DataType::Rate).then_some(data);
+    evaluate_with(&series, raw, est, ms, windows, progress)
+}
+
 /// The fast path. `progress(done, total)` is called from the calling thread after each tau;
 /// returning false stops the run with [`CoreError::Cancelled`].
 pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
@@ -553,12 +785,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
             return Err(CoreError::invalid("raw", r.len(), "must be the rate samples the series was made from"));
         }
     }
-    let n_in = series.n_input;
-    for w in windows {
-        if w.start + w.len > n_in || w.len == 0 {
-            return Err(CoreError::invalid("window", format!("{}..{}", w.start, w.start + w.len), format!("lies outside the record of {n_in} samples")));
-        }
-    }
+    check_windows(windows, series.n_input)?;
     let prep = Prepared::new(series, est.needs_prefix());
     let (t, e) = (ms.len(), windows.len());
     // zeroed allocations (pages first touched by the parallel writes); every entry of devs is
@@ -579,7 +806,8 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     };
     let strided = matches!(est, Estimator::Adev | Estimator::Hdev);
     if gaps.is_none() && !strided {
-        surface_gap_free(series, &prep, rates, est, ms, windows, progress, &mut devs, &mut ns)?;
+        let rec = Record { npts: series.len(), data_type: series.data_type, tau0: series.tau0, unit2: series.unit2, mirror: Some((prep.points(), rates, gaps)) };
+        surface_gap_free(&rec, &PointSource::Series(x), est, ms, windows, progress, &mut devs, &mut ns)?;
         return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * series.tau0).collect(), devs, ns });
     }
     // with gaps, or strided: a prefix over every term position, per tau
@@ -740,8 +968,38 @@ mod tests {
                 let fast = evaluate(&s, est, &ms, &w, &|_, _| true).unwrap();
                 let direct = evaluate_direct(&y, 1.0, dt, est, &ms, &w).unwrap();
                 close(&fast, &direct, 1e-12);
+                // from the samples (points made per tile for OADEV and OHDEV)
+                let from_data = evaluate_data(&y, 1.0, dt, est, &ms, &w, &|_, _| true).unwrap();
+                close(&from_data, &direct, 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn points_per_tile_equal_the_series() {
+        // the points made tile by tile from the rates (exact points every STEP samples) against
+        // the prepared series, over several tiles, with a bias, a drift and an outlier; gaps
+        // take the series path
+        let n = 5 * TILE + 333;
+        let mut y = lcg_normal(n, 4);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 2e-3 * i as f64;
+        }
+        y[2 * TILE + 17] = 1e9;
+        let sched = fixed(&y, 0, 3000, 7).unwrap();
+        let ms = [1usize, 5, 64, 700];
+        for est in [Estimator::Oadev, Estimator::Ohdev] {
+            let s = Series::new(&y, 4.0, DataType::Rate).unwrap();
+            let a = evaluate(&s, est, &ms, &sched.windows, &|_, _| true).unwrap();
+            let b = evaluate_data(&y, 4.0, DataType::Rate, est, &ms, &sched.windows, &|_, _| true).unwrap();
+            close(&a, &b, 1e-12);
+        }
+        let mut gappy = y.clone();
+        gappy[3 * TILE] = f64::NAN;
+        let w = &fixed(&gappy, 0, 3000, 501).unwrap().windows;
+        let direct = evaluate_direct(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &ms, w).unwrap();
+        let b = evaluate_data(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &ms, w, &|_, _| true).unwrap();
+        close(&b, &direct, 1e-12);
     }
 
     #[test]

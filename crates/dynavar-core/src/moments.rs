@@ -85,10 +85,27 @@ impl<'a> SlidingMoments<'a> {
     /// four lanes so the loop is not one long dependency chain.
     #[inline]
     fn range(&self, lo: usize, hi: usize) -> ([f64; 4], usize, f64) {
+        let w = &self.y[lo..hi];
+        if w.len() < 32 {
+            // a hop's worth of samples: one plain pass (the lanes' set-up would dominate)
+            let (mut s, mut n, mut peak) = ([0.0f64; 4], 0usize, 0.0f64);
+            for &v in w {
+                if !v.is_nan() {
+                    let z = v - self.r;
+                    let z2 = z * z;
+                    s[0] += z;
+                    s[1] += z2;
+                    s[2] += z2 * z;
+                    s[3] += z2 * z2;
+                    n += 1;
+                    peak = peak.max(z2 * z2);
+                }
+            }
+            return (s, n, peak);
+        }
         let mut acc = [[0.0f64; 4]; 4];
         let mut cnt = [0usize; 4];
         let mut peak = [0.0f64; 4];
-        let w = &self.y[lo..hi];
         let full = w.len() - w.len() % 4;
         let mut one = |j: usize, v: f64, acc: &mut [[f64; 4]; 4]| {
             let ok = !v.is_nan();

@@ -125,23 +125,24 @@ pub struct Series {
 pub fn split_on_grid(hi: &mut [f64], lo: &mut [f64]) {
     use rayon::prelude::*;
     let maxabs = hi.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
-    if maxabs == 0.0 || !maxabs.is_finite() {
-        return;
-    }
-    let e = maxabs.log2().floor() as i32; // 2^e <= maxabs < 2^(e+1) (up to log2 rounding)
-    let k = e - 47; // |n| <= 2^(e+1-k) = 2^48 (one bit of slack for log2's rounding)
-    let scale = 2f64.powi(-k);
-    let step = 2f64.powi(k);
-    // round to nearest with the 1.5 * 2^52 trick (valid for |v| < 2^51; here |v| <= 2^49), which
-    // needs no rounding instruction and vectorises
-    const MAGIC: f64 = 6755399441055744.0;
+    let Some(k) = grid_exponent(maxabs) else { return };
+    let (scale, step) = (2f64.powi(-k), 2f64.powi(k));
     hi.par_chunks_mut(1 << 16).zip(lo.par_chunks_mut(1 << 16)).for_each(|(h, l)| {
         for (hv, lv) in h.iter_mut().zip(l.iter_mut()) {
-            let g = ((*hv * scale + MAGIC) - MAGIC) * step;
-            *lv += *hv - g;
-            *hv = g;
+            (*hv, *lv) = on_grid(*hv, *lv, scale, step);
         }
     });
+}
+
+/// [`split_on_grid`] for a tile's own points (serial; the grid from this buffer's largest
+/// magnitude, so the exact combinations hold among these points).
+pub(crate) fn split_local(hi: &mut [f64], lo: &mut [f64]) {
+    let maxabs = hi.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+    let Some(k) = grid_exponent(maxabs) else { return };
+    let (scale, step) = (2f64.powi(-k), 2f64.powi(k));
+    for (hv, lv) in hi.iter_mut().zip(lo.iter_mut()) {
+        (*hv, *lv) = on_grid(*hv, *lv, scale, step);
+    }
 }
 
 /// Checks the sampling rate (`rate` in Hz).
@@ -237,45 +238,81 @@ pub fn finite_mean(data: &[f64]) -> f64 {
 
 const PREFIX_CHUNK: usize = 1 << 16;
 
+/// The grid step exponent `k` of [`split_on_grid`] for points whose magnitudes are at most
+/// `bound` (None when there is nothing to split).
+fn grid_exponent(bound: f64) -> Option<i32> {
+    if bound == 0.0 || !bound.is_finite() {
+        return None;
+    }
+    // 2^e <= bound < 2^(e+1) (up to log2 rounding); |n| <= 2^(e+1-k) = 2^48 with one bit of
+    // slack for the rounding of log2
+    Some(bound.log2().floor() as i32 - 47)
+}
+
+/// `(hi, lo)` moved onto the grid of step `2^k`, exactly (see [`split_on_grid`]).
+#[inline(always)]
+fn on_grid(hi: f64, lo: f64, scale: f64, step: f64) -> (f64, f64) {
+    // round to nearest with the 1.5 * 2^52 trick (valid for |v| < 2^51; here |v| <= 2^49),
+    // which needs no rounding instruction and vectorises
+    const MAGIC: f64 = 6755399441055744.0;
+    let g = ((hi * scale + MAGIC) - MAGIC) * step;
+    (g, lo + (hi - g))
+}
+
+/// Running sums of one chunk of `y - mean` in double-double, each point passed to `put`
+/// (before the offset of the chunk is added); returns the chunk's total.
+#[inline(always)]
+fn chunk_run(ys: &[f64], mean: f64, mut put: impl FnMut(usize, f64, f64)) -> Dd {
+    let (mut ah, mut al) = (0.0f64, 0.0f64);
+    for (k, &v) in ys.iter().enumerate() {
+        let (dh, dl) = two_sum(v, -mean);
+        let (s, e) = two_sum(ah, dh);
+        ah = s;
+        al += e + dl;
+        put(k, ah, al);
+    }
+    Dd::new(ah, al)
+}
+
 /// The angle `x_0 = 0, x_{k+1} = x_k + (y_k - mean)` of gap-free rates as double-double points
-/// (hi the rounded running sum, lo the exact rounding errors), in parallel: each chunk's local
-/// running sums, then the chunks' offsets (double-double) added to every point of the chunk.
+/// on the grid of [`split_on_grid`], in two parallel passes: each chunk's running sums give its
+/// total and largest magnitude (nothing written), the chunks' offsets follow (double-double);
+/// then each chunk runs again from its offset, and every point is written once, already split.
+/// The grid comes from an upper bound of the magnitudes (offset plus the chunk's largest running
+/// value), at most one bit coarser than the exact maximum would give.
 fn angle_parallel(y: &[f64], mean: f64) -> (Vec<f64>, Vec<f64>) {
     use rayon::prelude::*;
     let m = y.len();
-    let mut hi = vec![0.0f64; m + 1];
-    let mut lo = vec![0.0f64; m + 1];
-    // pass 1: local inclusive sums, written at k + 1
-    let totals: Vec<Dd> = hi[1..]
-        .par_chunks_mut(PREFIX_CHUNK)
-        .zip(lo[1..].par_chunks_mut(PREFIX_CHUNK))
-        .zip(y.par_chunks(PREFIX_CHUNK))
-        .map(|((h, l), ys)| {
-            let (mut ah, mut al) = (0.0f64, 0.0f64);
-            for ((hv, lv), &v) in h.iter_mut().zip(l.iter_mut()).zip(ys) {
-                let (dh, dl) = two_sum(v, -mean);
-                let (s, e) = two_sum(ah, dh);
-                ah = s;
-                al += e + dl;
-                *hv = ah;
-                *lv = al;
-            }
-            Dd::new(ah, al)
+    let scan: Vec<(Dd, f64)> = y
+        .par_chunks(PREFIX_CHUNK)
+        .map(|ys| {
+            let mut big = 0.0f64;
+            let t = chunk_run(ys, mean, |_, h, _| big = big.max(h.abs()));
+            (t, big)
         })
         .collect();
-    let mut offsets = Vec::with_capacity(totals.len());
-    let mut run = Dd::ZERO;
-    for t in totals {
+    let mut offsets = Vec::with_capacity(scan.len());
+    let (mut run, mut bound) = (Dd::ZERO, 0.0f64);
+    for &(t, big) in &scan {
         offsets.push(run);
+        bound = bound.max(run.hi.abs() + run.lo.abs() + big);
         run.add_dd(t);
     }
-    // pass 2: each chunk shifted by its offset, exactly (the rounding of the high part goes to lo)
-    hi[1..].par_chunks_mut(PREFIX_CHUNK).zip(lo[1..].par_chunks_mut(PREFIX_CHUNK)).zip(offsets.par_iter()).skip(1).for_each(|((h, l), off)| {
-        for (hv, lv) in h.iter_mut().zip(l.iter_mut()) {
-            let (s, e) = two_sum(*hv, off.hi);
-            *hv = s;
-            *lv += e + off.lo;
-        }
+    let mut hi = vec![0.0f64; m + 1];
+    let mut lo = vec![0.0f64; m + 1];
+    let (scale, step) = match grid_exponent(bound * (1.0 + 1e-12)) {
+        Some(k) => (2f64.powi(-k), 2f64.powi(k)),
+        None => (0.0, 0.0),
+    };
+    hi[1..].par_chunks_mut(PREFIX_CHUNK).zip(lo[1..].par_chunks_mut(PREFIX_CHUNK)).zip(y.par_chunks(PREFIX_CHUNK)).zip(offsets.par_iter()).for_each(|(((h, l), ys), off)| {
+        chunk_run(ys, mean, |k, ah, al| {
+            // the chunk's offset added exactly (the rounding of the high part goes to lo)
+            let (s, e) = two_sum(ah, off.hi);
+            let lv = al + (e + off.lo);
+            let (gh, gl) = if step > 0.0 { on_grid(s, lv, scale, step) } else { (s, lv) };
+            h[k] = gh;
+            l[k] = gl;
+        });
     });
     (hi, lo)
 }
@@ -295,8 +332,7 @@ impl Series {
         let m = y.len();
         let Scan { nan, mean } = found;
         if nan == 0 && m > PREFIX_CHUNK {
-            let (mut hi, mut lo) = angle_parallel(y, mean);
-            split_on_grid(&mut hi, &mut lo);
+            let (hi, lo) = angle_parallel(y, mean);
             return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean };
         }
         let mut hi = Vec::with_capacity(m + 1);
@@ -421,6 +457,14 @@ mod tests {
         y[PREFIX_CHUNK + 7] = 1e9;
         let mean = finite_mean(&y);
         let (hi, lo) = angle_parallel(&y, mean);
+        // the high parts lie on one grid (that of the exact largest magnitude, or one coarser)
+        // and are small enough in grid steps for exact signed combinations
+        let k = grid_exponent(hi.iter().fold(0.0f64, |a, v| a.max(v.abs()))).unwrap();
+        for &h in &hi {
+            let steps = h / 2f64.powi(k);
+            assert_eq!(steps, steps.round(), "{h} is off the grid 2^{k}");
+            assert!(steps.abs() <= 2f64.powi(49));
+        }
         let mut acc = Dd::ZERO;
         let scale = hi.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for k in 0..=n {

@@ -5,7 +5,7 @@
 //! the core is caught at the boundary and raised as `dynavar.InternalError`, never unwinding
 //! into the interpreter.
 
-use dynavar_core::dynamic::{evaluate_direct, evaluate_with, DynamicOutput};
+use dynavar_core::dynamic::{evaluate_data, evaluate_direct, DynamicOutput};
 use dynavar_core::noise_id::identify;
 use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed, kurtosis_input, Adaptive, Schedule, Window};
 use std::sync::Mutex;
@@ -263,8 +263,7 @@ fn dynamic_eval<'py>(
         if direct {
             return evaluate_direct(x, rate, dt, est, &ms, &windows);
         }
-        let series = Series::new(x, rate, dt)?;
-        // called from this thread between taus: report progress and notice Ctrl-C
+        // called from this thread between parts of the run: report progress and notice Ctrl-C
         let tick = |done: usize, total: usize| -> bool {
             Python::attach(|py| {
                 let r = match &progress {
@@ -281,8 +280,7 @@ fn dynamic_eval<'py>(
                 }
             })
         };
-        let raw = (dt == DataType::Rate).then_some(x);
-        evaluate_with(&series, raw, est, &ms, &windows, &tick)
+        evaluate_data(x, rate, dt, est, &ms, &windows, &tick)
     });
     if let Some(e) = raised.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e);
