@@ -251,7 +251,8 @@ def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oade
         Averaging times; default octave up to ``window/4`` samples (Stable32's rule for the
         dynamic plot).
     progress : callable, optional
-        ``progress(done, total)`` called after each tau; Ctrl-C stops the run.
+        ``progress(done, total)`` called as the run advances (after each part of the work, at
+        most twice per tau; ``done == total`` at the end); Ctrl-C stops the run.
 
     Returns
     -------

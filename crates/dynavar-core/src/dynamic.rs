@@ -770,7 +770,8 @@ pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: 
     evaluate_with(&series, raw, est, ms, windows, progress)
 }
 
-/// The fast path. `progress(done, total)` is called from the calling thread after each tau;
+/// The fast path. `progress(done, total)` is called from the calling thread as the run advances
+/// (after each part of the tile pass and of the window rows, or after each tau on the prefix path);
 /// returning false stops the run with [`CoreError::Cancelled`].
 pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
     evaluate_with(series, None, est, ms, windows, progress)

@@ -392,8 +392,8 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize
     // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1
     {
         let (a, b, c) = (&z[off + m + 1..off + m + 1 + last], &z[off + 1..off + 1 + last], &z[off + m - 1 - last..off + m - 1]);
-        for j in 0..last {
-            w[j] = ((a[j] - mean) - 2.0 * (b[j] - mean)) + (c[last - 1 - j] - mean);
+        for (((wj, &aj), &bj), &cj) in w[..last].iter_mut().zip(a).zip(b).zip(c.iter().rev()) {
+            *wj = ((aj - mean) - 2.0 * (bj - mean)) + (cj - mean);
         }
     }
     w[last] = 0.0;
@@ -402,8 +402,8 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize
     // right end: w_j = z[off+n-3-j] - 2 z[off+n-m+j] + z[off+n-2m+j]
     {
         let (a, b, c) = (&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
-        for j in 0..last {
-            w[j] = ((a[last - 1 - j] - mean) - 2.0 * (b[j] - mean)) + (c[j] - mean);
+        for (((wj, &aj), &bj), &cj) in w[..last].iter_mut().zip(a.iter().rev()).zip(b).zip(c) {
+            *wj = ((aj - mean) - 2.0 * (bj - mean)) + (cj - mean);
         }
     }
     w[last] = 0.0;
