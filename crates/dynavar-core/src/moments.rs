@@ -2,11 +2,12 @@
 //!
 //! The window's power sums of `z = y - r` (with a reference `r` near the window's mean) are
 //! updated as samples enter and leave, so a window costs O(samples moved), not O(length). The
-//! sums are computed afresh from the window's own samples whenever more samples have moved
-//! through them than the window holds (so rounding cannot pile up), when the window's mean has
-//! drifted more than one standard deviation from `r` (central moments from power sums would
+//! sums are computed afresh from the window's own samples whenever four times more samples have
+//! moved through them than the window holds (so rounding cannot pile up: after M moves it is
+//! near sqrt(M) eps of the sums, 1e-14 relative for 1e4-sample windows), when the window's mean
+//! has drifted more than one standard deviation from `r` (central moments from power sums would
 //! cancel), and when a sample whose `z^4` dwarfs what stays has left (an outlier would leave its
-//! rounding behind). Amortised, that is at most twice the cost of the sliding updates.
+//! rounding behind). Amortised, that is a quarter more than the sliding updates cost.
 //!
 //! For a Gaussian window of n samples `E[K] = 3(n-1)/(n+1)` and `sd(K) ~ sqrt(24/n)`.
 
@@ -155,7 +156,7 @@ impl<'a> SlidingMoments<'a> {
         let len = hi - lo;
         let overlap = self.hi.min(hi).saturating_sub(self.lo.max(lo));
         let moving = (self.lo.abs_diff(lo) + self.hi.abs_diff(hi)) + self.moved;
-        if overlap * 2 < len || self.n == 0 || moving > len {
+        if overlap * 2 < len || self.n == 0 || moving > 4 * len {
             self.fresh(lo, hi);
         } else {
             self.shift(self.lo, lo.min(self.hi), -1.0);
