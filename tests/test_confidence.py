@@ -81,3 +81,18 @@ def test_intervals_cover_true_value_at_their_level():
         true = 1 / math.sqrt(8)
         hits += ci.lo[0] <= true <= ci.hi[0]
     assert 0.60 < hits / trials < 0.76
+
+
+def test_import_leaves_scipy_stats_until_an_interval_is_asked_for():
+    # scipy.stats is most of the package's import time; it is imported when first needed
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, dynavar\n"
+        "assert 'scipy.stats' not in sys.modules, 'imported with the package'\n"
+        "r = dynavar.oadev(np.random.default_rng(0).standard_normal(1000))\n"
+        "dynavar.confidence(r)\n"
+        "assert 'scipy.stats' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -16,8 +16,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.special import comb
-from scipy.stats import chi2
 
 from . import _core
 from .errors import InvalidArgumentError
@@ -80,7 +78,7 @@ def _sx(t: float, F: float, alpha: int) -> float:
 
 def _sz(t: float, F: float, alpha: int, d: int) -> float:
     """Eq. (9): the d-th central difference, sum_k (-1)^k C(2d, d+k) sx(t + k)."""
-    return sum((-1) ** abs(k) * comb(2 * d, d + k, exact=True) * _sx(t + k, F, alpha) for k in range(-d, d + 1))
+    return sum((-1) ** abs(k) * math.comb(2 * d, d + k) * _sx(t + k, F, alpha) for k in range(-d, d + 1))
 
 
 def _basic_sum(J: float, M: float, S: float, F: float, alpha: int, d: int) -> float:
@@ -158,7 +156,7 @@ def edf_greenhall(alpha: int, d: int, m: int, N: int, overlapping: bool, modifie
         if K <= d:
             inv = _basic_sum(J, M, S, float(m), 2, d) / (_sz(0, float(m), 2, d) ** 2 * M)
         else:
-            a0 = comb(4 * d, 2 * d, exact=True) / comb(2 * d, d, exact=True) ** 2
+            a0 = math.comb(4 * d, 2 * d) / math.comb(2 * d, d) ** 2
             a1 = d / 2.0
             inv = (a0 - a1 / r) / M
     return 1.0 / inv
@@ -237,6 +235,9 @@ def interval(devs, edf_values, level: float):
     """Chi-square interval of deviations with `edf_values` degrees of freedom."""
     devs = np.asarray(devs, dtype=float)
     e = np.asarray(edf_values, dtype=float)
+    # scipy.stats is imported here, not with the package (it takes most of the import time)
+    from scipy.stats import chi2
+
     lo = devs * np.sqrt(e / chi2.ppf((1 + level) / 2, e))
     hi = devs * np.sqrt(e / chi2.ppf((1 - level) / 2, e))
     return lo, hi
