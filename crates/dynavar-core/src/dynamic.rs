@@ -25,7 +25,7 @@ use crate::error::{CoreError, Result};
 use crate::estimator::{evaluate as evaluate_static, variance_from, Estimator, Prepared};
 use crate::kernels::{d2_squares, d3_squares, total_reflected_fast, Points, SumN, CHUNK};
 use crate::schedule::Window;
-use crate::series::{DataType, Gaps, Series};
+use crate::series::{chunk_run, DataType, Gaps, Series};
 use rayon::prelude::*;
 
 /// A surface: E epochs x T taus, row-major.
@@ -263,15 +263,18 @@ impl TauTile {
     }
 }
 
-/// Sub-block sums of whole blocks of `t` and, per block, their running sums both ways
-/// (`upto`: inclusive prefix, `from`: inclusive suffix); returns each block's sum.
+/// Sub-block sums of `t` and, per block, their running sums both ways (`upto`: inclusive
+/// prefix, one per whole sub-block of `t`; `from`: inclusive suffix, whole blocks only, where
+/// heads can lie); each whole block's sum goes to `blocks`. A trailing partial block (the end of
+/// the terms) holds only tails, so it gets `upto` alone.
 #[inline(always)]
 fn sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [f64]) {
     const K: usize = G / S;
+    let sub = |q: &[f64]| (q[0] + q[1]) + (q[2] + q[3]);
     for (((blk, up), fr), bs) in t.chunks_exact(G).zip(upto.chunks_exact_mut(K)).zip(from.chunks_exact_mut(K)).zip(blocks.iter_mut()) {
         let mut q = [0.0f64; K];
         for (k, qv) in q.iter_mut().enumerate() {
-            *qv = (blk[k * S] + blk[k * S + 1]) + (blk[k * S + 2] + blk[k * S + 3]);
+            *qv = sub(&blk[k * S..k * S + S]);
         }
         let mut run = 0.0;
         for k in 0..K {
@@ -284,6 +287,12 @@ fn sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [
             fr[k] = run;
         }
         *bs = ((q[0] + q[1]) + (q[2] + q[3])) + ((q[4] + q[5]) + (q[6] + q[7]));
+    }
+    let whole = t.len() / G;
+    let mut run = 0.0;
+    for (q, up) in t[whole * G..].chunks_exact(S).zip(&mut upto[whole * K..]) {
+        run += sub(q);
+        *up = run;
     }
 }
 
@@ -444,25 +453,14 @@ impl<'a> PointSource<'a> {
                 buf.lo.fill(0.0);
             }
             PointSource::Rates { y, offset, starts } => {
-                let q = from / STEP * STEP;
-                let s = starts[from / STEP];
-                let (mut ah, mut al) = (s.hi, s.lo);
-                for &v in &y[q..from] {
-                    let (dh, dl) = two_sum(v, -offset);
-                    let (s, e) = two_sum(ah, dh);
-                    ah = s;
-                    al += e + dl;
-                }
-                buf.hi[0] = ah;
-                buf.lo[0] = al;
-                for (k, &v) in y[from..to - 1].iter().enumerate() {
-                    let (dh, dl) = two_sum(v, -offset);
-                    let (s, e) = two_sum(ah, dh);
-                    ah = s;
-                    al += e + dl;
-                    buf.hi[k + 1] = ah;
-                    buf.lo[k + 1] = al;
-                }
+                // from the exact point at or before `from`, then point by point
+                let x = chunk_run(starts[from / STEP], &y[from / STEP * STEP..from], *offset, |_, _, _| {});
+                (buf.hi[0], buf.lo[0]) = (x.hi, x.lo);
+                let (h, l) = (&mut buf.hi[1..], &mut buf.lo[1..]);
+                chunk_run(x, &y[from..to - 1], *offset, |k, ah, al| {
+                    h[k] = ah;
+                    l[k] = al;
+                });
             }
         }
         crate::series::split_local(&mut buf.hi, &mut buf.lo);
@@ -604,21 +602,11 @@ fn surface_gap_free(
                 } else {
                     d2_squares(x.hi, x.lo, tt.lo - pbase, m, &mut tt.terms);
                 }
-                let whole = tt.terms.len() / G * (G / S);
-                tt.upto.resize(tt.terms.len() / S, 0.0);
-                tt.from.resize(whole, 0.0);
-                tt.blocks.resize(tt.terms.len() / G, 0.0);
-                {
-                    let TauTile { terms, upto, from, blocks, .. } = &mut *tt;
-                    sub_blocks(terms, &mut upto[..whole], from, blocks);
-                    // the last, partial block (the end of the terms): only tails lie in it
-                    let mut run = 0.0;
-                    for k in whole..upto.len() {
-                        let q = &terms[k * S..k * S + S];
-                        run += (q[0] + q[1]) + (q[2] + q[3]);
-                        upto[k] = run;
-                    }
-                }
+                let len = tt.terms.len();
+                tt.upto.resize(len / S, 0.0);
+                tt.from.resize(len / G * (G / S), 0.0);
+                tt.blocks.resize(len / G, 0.0);
+                sub_blocks(&tt.terms, &mut tt.upto, &mut tt.from, &mut tt.blocks);
                 // the halo's blocks belong to earlier tiles; this tile's own are stored
                 let own = (c0 - tt.lo) / G;
                 for (j, &v) in tt.blocks.iter().enumerate().skip(own) {
@@ -749,23 +737,21 @@ fn check_windows(windows: &[Window], n_in: usize) -> Result<()> {
 /// by tile as the engine needs them (no angle series of the record's length is kept; see
 /// `PointSource`); otherwise the series is prepared and [`evaluate_with`] runs.
 pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
-    if matches!(est, Estimator::Oadev | Estimator::Ohdev) {
-        let tau0 = crate::series::check_rate(rate)?;
-        let scan = crate::series::scan_mean(data)?;
-        if scan.nan == 0 {
-            check_windows(windows, data.len())?;
-            let (src, npts, unit2) = match dt {
-                DataType::Rate => (PointSource::rates(data, scan.mean), data.len() + 1, 1.0),
-                DataType::Angle => (PointSource::Angles(data), data.len(), 1.0 / (tau0 * tau0)),
-            };
-            let rec = Record { npts, data_type: dt, tau0, unit2, mirror: None };
-            let (t, e) = (ms.len(), windows.len());
-            let (mut devs, mut ns) = (vec![0.0f64; e * t], vec![0u64; e * t]);
-            surface_gap_free(&rec, &src, est, ms, windows, progress, &mut devs, &mut ns)?;
-            return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * tau0).collect(), devs, ns });
-        }
+    let tau0 = crate::series::check_rate(rate)?;
+    let scan = crate::series::scan_mean(data)?;
+    if scan.nan == 0 && matches!(est, Estimator::Oadev | Estimator::Ohdev) {
+        check_windows(windows, data.len())?;
+        let (src, npts, unit2) = match dt {
+            DataType::Rate => (PointSource::rates(data, scan.mean), data.len() + 1, 1.0),
+            DataType::Angle => (PointSource::Angles(data), data.len(), 1.0 / (tau0 * tau0)),
+        };
+        let rec = Record { npts, data_type: dt, tau0, unit2, mirror: None };
+        let (t, e) = (ms.len(), windows.len());
+        let (mut devs, mut ns) = (vec![0.0f64; e * t], vec![0u64; e * t]);
+        surface_gap_free(&rec, &src, est, ms, windows, progress, &mut devs, &mut ns)?;
+        return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * tau0).collect(), devs, ns });
     }
-    let series = Series::new(data, rate, dt)?;
+    let series = Series::from_scan(data, tau0, dt, scan);
     let raw = (dt == DataType::Rate).then_some(data);
     evaluate_with(&series, raw, est, ms, windows, progress)
 }

@@ -124,24 +124,27 @@ pub struct Series {
 /// eight-point reflected terms stay below `2^53` grid steps: exact in f64.
 pub fn split_on_grid(hi: &mut [f64], lo: &mut [f64]) {
     use rayon::prelude::*;
-    let maxabs = hi.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
-    let Some(k) = grid_exponent(maxabs) else { return };
+    let Some(k) = grid_exponent(max_abs(hi)) else { return };
+    hi.par_chunks_mut(1 << 16).zip(lo.par_chunks_mut(1 << 16)).for_each(|(h, l)| put_on_grid(h, l, k));
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |a, &x| a.max(x.abs()))
+}
+
+/// Every `(hi, lo)` moved onto the grid of step `2^k` ([`on_grid`]).
+fn put_on_grid(hi: &mut [f64], lo: &mut [f64], k: i32) {
     let (scale, step) = (2f64.powi(-k), 2f64.powi(k));
-    hi.par_chunks_mut(1 << 16).zip(lo.par_chunks_mut(1 << 16)).for_each(|(h, l)| {
-        for (hv, lv) in h.iter_mut().zip(l.iter_mut()) {
-            (*hv, *lv) = on_grid(*hv, *lv, scale, step);
-        }
-    });
+    for (hv, lv) in hi.iter_mut().zip(lo.iter_mut()) {
+        (*hv, *lv) = on_grid(*hv, *lv, scale, step);
+    }
 }
 
 /// [`split_on_grid`] for a tile's own points (serial; the grid from this buffer's largest
 /// magnitude, so the exact combinations hold among these points).
 pub(crate) fn split_local(hi: &mut [f64], lo: &mut [f64]) {
-    let maxabs = hi.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
-    let Some(k) = grid_exponent(maxabs) else { return };
-    let (scale, step) = (2f64.powi(-k), 2f64.powi(k));
-    for (hv, lv) in hi.iter_mut().zip(lo.iter_mut()) {
-        (*hv, *lv) = on_grid(*hv, *lv, scale, step);
+    if let Some(k) = grid_exponent(max_abs(hi)) {
+        put_on_grid(hi, lo, k);
     }
 }
 
@@ -259,11 +262,12 @@ fn on_grid(hi: f64, lo: f64, scale: f64, step: f64) -> (f64, f64) {
     (g, lo + (hi - g))
 }
 
-/// Running sums of one chunk of `y - mean` in double-double, each point passed to `put`
-/// (before the offset of the chunk is added); returns the chunk's total.
+/// Running sums `start + (y_0 - mean) + ... + (y_k - mean)` of one chunk in double-double (hi
+/// the rounded running sum, lo its exact rounding errors), each passed to `put(k, hi, lo)`;
+/// returns the last.
 #[inline(always)]
-fn chunk_run(ys: &[f64], mean: f64, mut put: impl FnMut(usize, f64, f64)) -> Dd {
-    let (mut ah, mut al) = (0.0f64, 0.0f64);
+pub(crate) fn chunk_run(start: Dd, ys: &[f64], mean: f64, mut put: impl FnMut(usize, f64, f64)) -> Dd {
+    let (mut ah, mut al) = (start.hi, start.lo);
     for (k, &v) in ys.iter().enumerate() {
         let (dh, dl) = two_sum(v, -mean);
         let (s, e) = two_sum(ah, dh);
@@ -287,7 +291,7 @@ fn angle_parallel(y: &[f64], mean: f64) -> (Vec<f64>, Vec<f64>) {
         .par_chunks(PREFIX_CHUNK)
         .map(|ys| {
             let mut big = 0.0f64;
-            let t = chunk_run(ys, mean, |_, h, _| big = big.max(h.abs()));
+            let t = chunk_run(Dd::ZERO, ys, mean, |_, h, _| big = big.max(h.abs()));
             (t, big)
         })
         .collect();
@@ -305,7 +309,7 @@ fn angle_parallel(y: &[f64], mean: f64) -> (Vec<f64>, Vec<f64>) {
         None => (0.0, 0.0),
     };
     hi[1..].par_chunks_mut(PREFIX_CHUNK).zip(lo[1..].par_chunks_mut(PREFIX_CHUNK)).zip(y.par_chunks(PREFIX_CHUNK)).zip(offsets.par_iter()).for_each(|(((h, l), ys), off)| {
-        chunk_run(ys, mean, |k, ah, al| {
+        chunk_run(Dd::ZERO, ys, mean, |k, ah, al| {
             // the chunk's offset added exactly (the rounding of the high part goes to lo)
             let (s, e) = two_sum(ah, off.hi);
             let lv = al + (e + off.lo);
@@ -322,9 +326,14 @@ impl Series {
     pub fn new(data: &[f64], rate: f64, data_type: DataType) -> Result<Self> {
         let tau0 = check_rate(rate)?;
         let found = scan_mean(data)?;
+        Ok(Self::from_scan(data, tau0, data_type, found))
+    }
+
+    /// [`Series::new`] for data already checked by [`scan_mean`] (`found`), at `tau0` seconds.
+    pub(crate) fn from_scan(data: &[f64], tau0: f64, data_type: DataType, found: Scan) -> Self {
         match data_type {
-            DataType::Rate => Ok(Self::from_rate(data, tau0, found)),
-            DataType::Angle => Ok(Self::from_angle(data, tau0, found.nan)),
+            DataType::Rate => Self::from_rate(data, tau0, found),
+            DataType::Angle => Self::from_angle(data, tau0, found.nan),
         }
     }
 
