@@ -439,7 +439,7 @@ wide_fn!(large_block = large_block_body(z: &[f64], mean: f64, k: Kind, m: usize,
 /// Numerators at the large factors `ms` (multiples of BLOCK): each block of term positions is
 /// started from the exact block sums and then runs along the record ([`running_sum_sq`]). One task takes one block at every factor, so the chunks of the input
 /// that several factors read (the factors are powers of two) are fetched once.
-fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd]) -> Vec<f64> {
+fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: Order) -> Vec<f64> {
     let m_samples = y.len();
     let s_at = |a: usize, m: usize| pd[(a + m) / BLOCK].sub(pd[a / BLOCK]); // S_m(a), a a multiple of BLOCK
     // triangle sum T_m(a) from block sums D_b and first moments F_b (weights affine per block)
@@ -464,18 +464,32 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
         let s1 = s_at(a + m, m);
         d.sub(Dd { hi: 2.0 * s1.hi, lo: 2.0 * s1.lo })
     };
-    let n_first = ms.first().map(|&m| positions(k, m_samples, m)).unwrap_or(0);
-    let parts: Vec<Vec<f64>> = (0..n_first.div_ceil(BLOCK))
+    let Order { group, piece } = order;
+    let mut pieces: Vec<(usize, usize, usize)> = Vec::new(); // (first factor index, first block, stride)
+    for g0 in (0..ms.len()).step_by(group) {
+        let stride = (ms[g0] / BLOCK).max(1);
+        let blocks = positions(k, m_samples, ms[g0]).div_ceil(BLOCK);
+        for r in 0..stride.min(blocks) {
+            let steps = (blocks - r).div_ceil(stride);
+            for p in (0..steps).step_by(piece) {
+                pieces.push((g0, r + p * stride, stride));
+            }
+        }
+    }
+    let per_piece: Vec<Vec<(usize, usize, f64)>> = pieces
         .into_par_iter()
         .map_init(
             || vec![0.0f64; BLOCK],
-            |w, bi| {
-                let a = bi * BLOCK;
-                ms.iter()
-                    .map(|&m| {
+            |w, (g0, b0, stride)| {
+                let g1 = (g0 + group).min(ms.len());
+                let blocks = positions(k, m_samples, ms[g0]).div_ceil(BLOCK);
+                let mut out = Vec::with_capacity(piece.min(blocks.div_ceil(stride)) * (g1 - g0));
+                for bi in (b0..blocks).step_by(stride).take(piece) {
+                    let a = bi * BLOCK;
+                    for (fi, &m) in ms.iter().enumerate().take(g1).skip(g0) {
                         let n_pos = positions(k, m_samples, m);
                         if a >= n_pos {
-                            return 0.0;
+                            continue;
                         }
                         let cnt = (n_pos - a).min(BLOCK);
                         let (d0, v0) = match k {
@@ -483,21 +497,50 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
                             Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
                             Kind::Modified => (d3_at(a, m), t_at(a + m, m).sub(t_at(a, m))),
                         };
-                        large_block(y, mean, k, m, a, cnt, d0, v0, w)
-                    })
-                    .collect()
+                        out.push((fi, bi, large_block(y, mean, k, m, a, cnt, d0, v0, w)));
+                    }
+                }
+                out
             },
         )
         .collect();
-    (0..ms.len())
-        .map(|i| {
+    let n_blocks = ms.first().map(|&m| positions(k, m_samples, m).div_ceil(BLOCK)).unwrap_or(0);
+    let mut values = vec![vec![0.0f64; n_blocks]; ms.len()];
+    for (fi, bi, v) in per_piece.into_iter().flatten() {
+        values[fi][bi] = v;
+    }
+    values
+        .iter()
+        .map(|per_block| {
             let mut s = Dd::ZERO;
-            for p in &parts {
-                s.add(p[i]);
+            for &p in per_block {
+                s.add(p);
             }
             s.value()
         })
         .collect()
+}
+
+/// The task order of [`large_levels`]. The factors go in groups of `group` consecutive ones
+/// (they double, so a group spans a ratio of `2^(group-1)`); inside a group the blocks run in
+/// chains of stride `k = m0 / BLOCK` (`m0` the group's smallest factor): block `b` at factor
+/// `2^t m0` reads the input chunks `b`, `b + 2^t k`, `b + 2^(t+1) k` (and `b + 3 2^t k`), all on
+/// `b`'s chain, so a chain step fetches one new chunk from memory and finds the others in the
+/// core's cache (a chain's window is `2^group + 1` chunks of 128 KiB). Chains are cut into pieces
+/// of at most `piece` blocks, which the threads share. The order changes nothing in the results:
+/// each (block, factor) value is computed alone, and they are summed in block order.
+#[derive(Clone, Copy)]
+struct Order {
+    group: usize,
+    piece: usize,
+}
+
+impl Order {
+    /// The measured best on the project machine (2 MiB of L2 per core): three factors per group
+    /// (a window of 9 chunks for the Allan terms, 13 for the wider Hadamard and modified terms).
+    fn default_for(_k: Kind) -> Order {
+        Order { group: 3, piece: 64 }
+    }
 }
 
 /// Numerators and term counts of `est` at the power-of-two factors `ms` (ascending) on rate data
@@ -520,6 +563,11 @@ pub struct Ends {
 /// removed from every sample (any value near the data will do: the statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
 pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
+    sums_ends_in(y, mean, est, ms, want_ends, Order::default_for(kind(est)))
+}
+
+/// [`sums_ends`] with the large factors' tasks in the order `order`.
+fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool, order: Order) -> Option<(Vec<SumN>, Option<Ends>)> {
     let k = kind(est);
     let m_samples = y.len();
     let small: Vec<(u32, usize)> = ms
@@ -578,7 +626,7 @@ pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: 
     }
     let large: Vec<(usize, usize)> = ms.iter().copied().enumerate().filter(|&(_, m)| m > 1 << SMALL_LOG).collect();
     let large_ms: Vec<usize> = large.iter().map(|&(_, m)| m).collect();
-    for (&(idx, m), s) in large.iter().zip(large_levels(y, mean, k, &large_ms, &pd, &pf)) {
+    for (&(idx, m), s) in large.iter().zip(large_levels(y, mean, k, &large_ms, &pd, &pf, order)) {
         result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
     let ends = (want_ends && !want_moment).then(|| {
@@ -701,31 +749,62 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         acc
     };
     let mut tasks = Vec::new();
+    // (start, count) of each (factor, end)'s blocks in `tasks`
+    let mut spans: [Vec<(usize, usize)>; 2] = [Vec::new(), Vec::new()];
     for (mi, &m) in ms.iter().enumerate() {
         if !ok(m) {
             continue;
         }
         for left in [true, false] {
+            let start = tasks.len();
             let mut i0 = 1;
             while i0 < m {
                 let i1 = ((i0 / BLOCK + 1) * BLOCK).min(m);
                 tasks.push((mi, left, i0, i1 - i0));
                 i0 = i1;
             }
+            spans[usize::from(!left)].push((start, tasks.len() - start));
         }
     }
-    let parts: Vec<f64> = tasks
+    // Task order: block j of a factor reads the input chunks j, j + m/BLOCK and m/BLOCK - 1 - j
+    // (counted from its end), block m/BLOCK - 1 - j the same two and one more, and every factor
+    // reads chunk j; so one job takes, at one end, the pair (j, m/BLOCK - 1 - j) of every factor,
+    // and the chunks it shares stay in the core's cache. The sums below keep the task order.
+    let mut jobs: Vec<Vec<usize>> = Vec::new();
+    for end in &spans {
+        let most = end.iter().map(|&(_, c)| c).max().unwrap_or(0);
+        for j in 0..most.div_ceil(2) {
+            let mut job = Vec::new();
+            for &(start, count) in end.iter().filter(|&&(_, c)| j < c.div_ceil(2)) {
+                job.push(start + j);
+                if count - 1 - j != j {
+                    job.push(start + count - 1 - j);
+                }
+            }
+            jobs.push(job);
+        }
+    }
+    let done: Vec<Vec<(usize, f64)>> = jobs
         .par_iter()
         .map_init(
             || vec![0.0f64; BLOCK],
-            |w, &(mi, left, i0, len)| {
-                let m = ms[mi];
-                let c = c_at(left, i0);
-                let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
-                edge_block(y, mean, left, m, i0, len, d0, w)
+            |w, job| {
+                job.iter()
+                    .map(|&t| {
+                        let (mi, left, i0, len) = tasks[t];
+                        let m = ms[mi];
+                        let c = c_at(left, i0);
+                        let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
+                        (t, edge_block(y, mean, left, m, i0, len, d0, w))
+                    })
+                    .collect()
             },
         )
         .collect();
+    let mut parts = vec![0.0f64; tasks.len()];
+    for (t, v) in done.into_iter().flatten() {
+        parts[t] = v;
+    }
     let mut acc = vec![Dd::ZERO; ms.len()];
     for (&(mi, ..), p) in tasks.iter().zip(parts) {
         acc[mi].add(p);
@@ -801,6 +880,29 @@ mod tests {
                 assert_eq!(&a[..upto], &b[..upto], "m={m}: the level 4m differs");
                 assert!((s1 - r1).abs() <= 1e-13 * r1.max(1e-300), "m={m}: {s1} vs {r1}");
                 assert!((s2 - r2).abs() <= 1e-13 * r2.max(1e-300), "m={m}: {s2} vs {r2}");
+            }
+        }
+    }
+
+    #[test]
+    fn large_factor_task_order_changes_nothing() {
+        // four large factors (2^15 .. 2^18) in one or more groups, chains cut into pieces or not
+        let n = 600_001;
+        let mut y = lcg_normal(n, 7);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 1e4 + 1e-3 * i as f64;
+        }
+        let mean = finite_mean(&y);
+        let ms: Vec<usize> = (0..20).map(|j| 1usize << j).collect();
+        for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Totdev] {
+            let ms: Vec<usize> = ms.iter().copied().filter(|&m| m <= est.max_m(n + 1)).collect();
+            assert!(ms.iter().filter(|&&m| m > BLOCK).count() >= 3, "{est:?}: too few large factors");
+            let want = sums_ends_in(&y, mean, est, &ms, false, Order { group: 1, piece: usize::MAX }).unwrap().0;
+            for order in [Order::default_for(kind(est)), Order { group: 2, piece: 3 }, Order { group: 4, piece: 1 }] {
+                let got = sums_ends_in(&y, mean, est, &ms, false, order).unwrap().0;
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!((g.sum.to_bits(), g.n), (w.sum.to_bits(), w.n), "{est:?} group {} piece {}", order.group, order.piece);
+                }
             }
         }
     }
