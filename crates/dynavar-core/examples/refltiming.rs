@@ -16,7 +16,7 @@ fn main() {
         let t = Instant::now();
         let mut acc = 0.0;
         for r in 0..reps {
-            acc += total_reflected_fast(x, Some((&z, 0.0)), &s.gaps, r % 64, 32768, m, &mut buf).sum;
+            acc += total_reflected_fast(x, Some(&z), &s.gaps, r % 64, 32768, m, &mut buf).sum;
         }
         let dt = t.elapsed().as_secs_f64();
         println!("m={m}: {:.2} ns/term ({acc:.3e})", dt * 1e9 / (reps as f64 * 2.0 * (m - 1) as f64));

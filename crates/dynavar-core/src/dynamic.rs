@@ -481,9 +481,9 @@ struct TileWork {
     points: LocalPoints,
 }
 
-/// TOTVAR's view of a prepared series: its points, the rates with their offset (if kept) and
-/// its gaps.
-pub(crate) type Mirror<'a> = (Points<'a>, Option<(&'a [f64], f64)>, &'a Gaps);
+/// TOTVAR's view of a prepared series: its points, the rates (if kept: the input rates or the
+/// differences of the points; any constant offset cancels in the increments) and its gaps.
+pub(crate) type Mirror<'a> = (Points<'a>, Option<&'a [f64]>, &'a Gaps);
 
 /// What the gap-free path needs of the record besides its points.
 pub(crate) struct Record<'a> {
@@ -784,13 +784,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     // TOTVAR's mirror terms run along the rates (one array of the record's length)
     let want_rates = est == Estimator::Totdev && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M);
     let derived = (want_rates && raw.is_none()).then(|| crate::kernels::rates(prep.points()));
-    let rates: Option<(&[f64], f64)> = if !want_rates {
-        None
-    } else if let Some(r) = raw {
-        Some((r, series.offset))
-    } else {
-        derived.as_deref().map(|z| (z, 0.0))
-    };
+    let rates: Option<&[f64]> = if !want_rates { None } else { raw.or(derived.as_deref()) };
     let strided = matches!(est, Estimator::Adev | Estimator::Hdev);
     if gaps.is_none() && !strided {
         let rec = Record { npts: series.len(), data_type: series.data_type, tau0: series.tau0, unit2: series.unit2, mirror: Some((prep.points(), rates, gaps)) };

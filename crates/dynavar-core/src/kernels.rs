@@ -381,7 +381,7 @@ pub const RUNNING_MIN_M: usize = 128;
 /// term of each end is formed exactly and the rest run as segmented sums
 /// ([`crate::running::running_sum_sq`]). `buf` holds at least `m - 1` values.
 #[inline(always)]
-fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
     let k = m - 1;
     let first = |x0: usize, r: usize, j: usize, p: usize| -> f64 {
         let (x2h, x2l) = (2.0 * h[x0], 2.0 * l[x0]);
@@ -389,11 +389,13 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize
     };
     let w = &mut buf[..k];
     let last = k - 1;
-    // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1
+    // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1, formed as
+    // (a - b) + (c - b): each difference is exact when its rates are within a factor of two of
+    // each other (a bias), so an offset of the rates cancels without being removed
     {
         let (a, b, c) = (&z[off + m + 1..off + m + 1 + last], &z[off + 1..off + 1 + last], &z[off + m - 1 - last..off + m - 1]);
         for (((wj, &aj), &bj), &cj) in w[..last].iter_mut().zip(a).zip(b).zip(c.iter().rev()) {
-            *wj = ((aj - mean) - 2.0 * (bj - mean)) + (cj - mean);
+            *wj = (aj - bj) + (cj - bj);
         }
     }
     w[last] = 0.0;
@@ -403,7 +405,7 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize
     {
         let (a, b, c) = (&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
         for (((wj, &aj), &bj), &cj) in w[..last].iter_mut().zip(a.iter().rev()).zip(b).zip(c) {
-            *wj = ((aj - mean) - 2.0 * (bj - mean)) + (cj - mean);
+            *wj = (aj - bj) + (cj - bj);
         }
     }
     w[last] = 0.0;
@@ -412,7 +414,7 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize
     left + right
 }
 
-wide_fn!(reflected_running = reflected_running_body(h: &[f64], l: &[f64], z: &[f64], mean: f64, off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64);
+wide_fn!(reflected_running = reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64);
 
 /// The rates between consecutive points, `z_k = x_{k+1} - x_k` (the high parts lie on one grid,
 /// so their difference is exact; one rounding in all).
@@ -424,14 +426,14 @@ pub fn rates(x: Points<'_>) -> Vec<f64> {
 /// `z_k - c` are the rates between the points, as from [`rates`] with `c = 0` or the raw rate
 /// samples with the removed mean) and from `RUNNING_MIN_M` on, by running increments (`buf` is
 /// grown to `m` as needed), else term by term.
-pub fn total_reflected_fast(x: Points<'_>, rates: Option<(&[f64], f64)>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
+pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
     if gaps.is_none() && n >= 3 && 2 * m <= n - 1 {
         let cnt = 2 * (m - 1);
-        if let (Some((z, c)), true) = (rates, m >= RUNNING_MIN_M) {
+        if let (Some(z), true) = (rates, m >= RUNNING_MIN_M) {
             if buf.len() < m {
                 buf.resize(m, 0.0);
             }
-            return SumN { sum: reflected_running(x.hi, x.lo, z, c, off, n, m, buf), n: cnt as u64 };
+            return SumN { sum: reflected_running(x.hi, x.lo, z, off, n, m, buf), n: cnt as u64 };
         }
         return SumN { sum: reflected_block(x.hi, x.lo, off, n, m), n: cnt as u64 };
     }
@@ -485,7 +487,7 @@ mod tests {
                     continue;
                 }
                 let z = rates(x);
-                let a = total_reflected_fast(x, Some((&z, 0.0)), &s.gaps, off, n, m, &mut Vec::new());
+                let a = total_reflected_fast(x, Some(&z), &s.gaps, off, n, m, &mut Vec::new());
                 let b = total_reflected(x, &s.gaps, off, n, m);
                 assert_eq!(a.n, b.n);
                 assert!((a.sum - b.sum).abs() <= 1e-12 * b.sum.max(1e-300), "off={off} n={n} m={m}");

@@ -403,7 +403,7 @@ fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f6
 /// One block of a large level: `cnt` term positions from `a`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64 {
+fn large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64 {
     let w = &mut w[..cnt];
     let n = z.len();
     // increments of the running term; the last one is never used (and may read past the end)
@@ -412,7 +412,9 @@ fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usiz
         Kind::Allan => {
             let (z0, z1, z2) = (&z[a..a + last], &z[a + m..a + m + last], &z[a + 2 * m..a + 2 * m + last]);
             for q in 0..last {
-                w[q] = ((z2[q] - mean) - 2.0 * (z1[q] - mean)) + (z0[q] - mean);
+                // as two differences of neighbouring-level rates: each is exact when the two are
+                // within a factor of two (a bias), and no offset is needed
+                w[q] = (z2[q] - z1[q]) + (z0[q] - z1[q]);
             }
         }
         Kind::Hadamard | Kind::Modified => {
@@ -434,12 +436,12 @@ fn large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usiz
     }
 }
 
-wide_fn!(large_block = large_block_body(z: &[f64], mean: f64, k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
+wide_fn!(large_block = large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
 
 /// Numerators at the large factors `ms` (multiples of BLOCK): each block of term positions is
 /// started from the exact block sums and then runs along the record ([`running_sum_sq`]). One task takes one block at every factor, so the chunks of the input
 /// that several factors read (the factors are powers of two) are fetched once.
-fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: Order) -> Vec<f64> {
+fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: Order) -> Vec<f64> {
     let m_samples = y.len();
     let s_at = |a: usize, m: usize| pd[(a + m) / BLOCK].sub(pd[a / BLOCK]); // S_m(a), a a multiple of BLOCK
     // triangle sum T_m(a) from block sums D_b and first moments F_b (weights affine per block)
@@ -497,7 +499,7 @@ fn large_levels(y: &[f64], mean: f64, k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd
                             Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
                             Kind::Modified => (d3_at(a, m), t_at(a + m, m).sub(t_at(a, m))),
                         };
-                        out.push((fi, bi, large_block(y, mean, k, m, a, cnt, d0, v0, w)));
+                        out.push((fi, bi, large_block(y, k, m, a, cnt, d0, v0, w)));
                     }
                 }
                 out
@@ -626,7 +628,7 @@ fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: b
     }
     let large: Vec<(usize, usize)> = ms.iter().copied().enumerate().filter(|&(_, m)| m > 1 << SMALL_LOG).collect();
     let large_ms: Vec<usize> = large.iter().map(|&(_, m)| m).collect();
-    for (&(idx, m), s) in large.iter().zip(large_levels(y, mean, k, &large_ms, &pd, &pf, order)) {
+    for (&(idx, m), s) in large.iter().zip(large_levels(y, k, &large_ms, &pd, &pf, order)) {
         result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
     let ends = (want_ends && !want_moment).then(|| {
@@ -688,25 +690,25 @@ fn end_prefix(y: &[f64], mean: f64, left: bool, max_m: usize) -> Vec<Dd> {
 /// end in question).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn edge_block_body(y: &[f64], mean: f64, left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64 {
+fn edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64 {
     let n = y.len();
     let w = &mut w[..len];
     if left {
         let (a, b, c) = (&y[i0 + m..i0 + m + len], &y[i0..i0 + len], &y[m - i0 - len..m - i0]);
         for q in 0..len {
-            w[q] = ((a[q] - mean) - 2.0 * (b[q] - mean)) + (c[len - 1 - q] - mean);
+            w[q] = (a[q] - b[q]) + (c[len - 1 - q] - b[q]);
         }
     } else {
         // z_r = y[n-1-r]: the first two streams run backwards through y, the third forwards
         let (a, b, c) = (&y[n - i0 - m - len..n - i0 - m], &y[n - i0 - len..n - i0], &y[n - m + i0..n - m + i0 + len]);
         for q in 0..len {
-            w[q] = ((a[len - 1 - q] - mean) - 2.0 * (b[len - 1 - q] - mean)) + (c[q] - mean);
+            w[q] = (a[len - 1 - q] - b[len - 1 - q]) + (c[q] - b[len - 1 - q]);
         }
     }
     running_sum_sq(d0, w)
 }
 
-wide_fn!(edge_block = edge_block_body(y: &[f64], mean: f64, left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64);
+wide_fn!(edge_block = edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64);
 
 /// The reflected parts of TOTVAR at the factors `ms` (both ends, ALGORITHMS.md section 2), with
 /// their term counts `2(m-1)`. With `C(k) = z_0 + ... + z_{k-1}` counted from one end, the term
@@ -795,7 +797,7 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
                         let m = ms[mi];
                         let c = c_at(left, i0);
                         let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
-                        (t, edge_block(y, mean, left, m, i0, len, d0, w))
+                        (t, edge_block(y, left, m, i0, len, d0, w))
                     })
                     .collect()
             },
