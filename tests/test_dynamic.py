@@ -196,3 +196,28 @@ def test_to_frame_and_xarray():
     ds = r.to_xarray()
     assert ds["dev"].dims == ("epoch", "tau") and ds["tau"].attrs["units"] == "s"
     assert isinstance(pd.DataFrame, type) and xr is not None
+
+
+def test_davar_kurtosis_is_computed_when_first_read():
+    rng = np.random.default_rng(8)
+    y = rng.standard_normal(3000)
+    y[1500:] *= 3.0
+    r = dynavar.davar(y, 1.0, window=400, hop=100)
+    assert r._kurtosis is None  # not computed by the call
+    k = r.kurtosis
+    assert k.shape == (len(r.epochs),)
+    for e in (0, len(k) // 2, len(k) - 1):
+        assert k[e] == pytest.approx(direct_kurtosis(r.window(e)), rel=1e-10)
+    assert r.kurtosis is k  # kept
+
+
+def test_window_kurtosis_rejects_windows_outside_the_record():
+    from dynavar._core import window_kurtosis_of
+
+    y = np.random.default_rng(1).standard_normal(100)
+    with pytest.raises(ValueError, match="must lie inside the record"):
+        window_kurtosis_of(y, "freq", np.array([0, 90], dtype=np.int64), np.array([50, 20], dtype=np.int64))
+    with pytest.raises(ValueError, match="start must be >= 0"):
+        window_kurtosis_of(y, "freq", np.array([-1], dtype=np.int64), np.array([20], dtype=np.int64))
+    with pytest.raises(ValueError, match="as many entries"):
+        window_kurtosis_of(y, "freq", np.array([0, 1], dtype=np.int64), np.array([20], dtype=np.int64))

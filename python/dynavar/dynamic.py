@@ -56,7 +56,8 @@ class DynamicResult:
     ns : ndarray of int64, shape (E, T)
         Terms behind each value (0 where NaN).
     kurtosis : ndarray, shape (E,)
-        ``m4/m2^2`` of each window's rate samples.
+        ``m4/m2^2`` of each window's rate samples. K-DTVAR computes it to set its windows; for a
+        fixed schedule (:func:`davar`) it is computed from the analysed data when first read.
     m : ndarray of int64, shape (T,)
         Averaging factors (``taus = m / rate``).
     estimator : str
@@ -75,7 +76,6 @@ class DynamicResult:
     taus: np.ndarray
     devs: np.ndarray
     ns: np.ndarray
-    kurtosis: np.ndarray
     m: np.ndarray
     estimator: str
     rate: float
@@ -83,6 +83,14 @@ class DynamicResult:
     params: dict = field(default_factory=dict)
     bias_corrected: bool = False
     _data: np.ndarray | None = field(default=None, repr=False)
+    _kurtosis: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def kurtosis(self) -> np.ndarray:
+        """``m4/m2^2`` of each window's rate samples, shape (E,)."""
+        if self._kurtosis is None:
+            self._kurtosis = _core.window_kurtosis_of(self._data, self.data_type, self.start, self.length)
+        return self._kurtosis
 
     def __repr__(self) -> str:
         return (
@@ -205,7 +213,7 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
         taus=t,
         devs=devs,
         ns=ns,
-        kurtosis=kurt,
+        _kurtosis=kurt,
         m=np.asarray(ms, dtype=np.int64),
         estimator=estimator,
         rate=rate,
@@ -263,9 +271,10 @@ def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oade
     window = _count("window", window, 4)
     hop = max(1, window // 20) if hop is None else _count("hop", hop)
     est = _estimator(estimator)
-    start, length, kurt = _core.schedule_fixed(arr, dt, window, hop)
+    # the kurtosis of fixed windows is only computed when asked for (DynamicResult.kurtosis)
+    start, length = _core.fixed_windows_of(len(arr), window, hop)
     params = {"method": "davar", "window": window, "hop": hop}
-    return _run(arr, r, dt, est, start, length, kurt, taus, window, params, progress)
+    return _run(arr, r, dt, est, start, length, None, taus, window, params, progress)
 
 
 def kdtvar(

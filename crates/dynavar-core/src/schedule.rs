@@ -36,7 +36,14 @@ fn rate_span(w: Window, lag: usize) -> (usize, usize) {
 
 /// A fixed window of `window` samples every `hop` samples over `n` input samples.
 pub fn fixed(rates: &[f64], lag: usize, window: usize, hop: usize) -> Result<Schedule> {
-    let n = rates.len() + lag;
+    let windows = fixed_windows(rates.len() + lag, window, hop)?;
+    let kurtosis = window_kurtosis(rates, lag, &windows)?;
+    Ok(Schedule { windows, kurtosis })
+}
+
+/// The windows of [`fixed`] alone (no kurtosis): `window` samples every `hop` over `n` input
+/// samples.
+pub fn fixed_windows(n: usize, window: usize, hop: usize) -> Result<Vec<Window>> {
     if window < 4 {
         return Err(CoreError::invalid("window", window, "must be >= 4 samples"));
     }
@@ -46,9 +53,18 @@ pub fn fixed(rates: &[f64], lag: usize, window: usize, hop: usize) -> Result<Sch
     if hop == 0 {
         return Err(CoreError::invalid("hop", hop, "must be >= 1"));
     }
-    let windows: Vec<Window> = (0..).map(|e| Window { start: e * hop, len: window }).take_while(|w| w.start + w.len <= n).collect();
-    // sliding sums per run of windows, the runs in parallel (each starts from fresh sums)
-    let kurtosis = windows
+    Ok((0..).map(|e| Window { start: e * hop, len: window }).take_while(|w| w.start + w.len <= n).collect())
+}
+
+/// The kurtosis `m4/m2^2` of the rate samples of each window (`rates` and `lag` as in
+/// [`kurtosis_input`]), by sliding sums over runs of windows, the runs in parallel (each starts
+/// from fresh sums). Each window must lie inside the record and hold at least two rate samples.
+pub fn window_kurtosis(rates: &[f64], lag: usize, windows: &[Window]) -> Result<Vec<f64>> {
+    let n = rates.len() + lag;
+    if let Some(w) = windows.iter().find(|w| w.len < lag + 2 || w.start + w.len > n) {
+        return Err(CoreError::invalid("window", format!("{}..{}", w.start, w.start + w.len), format!("must lie inside the record ({n} samples) and hold at least {} samples", lag + 2)));
+    }
+    Ok(windows
         .par_chunks(4096)
         .flat_map_iter(|run| {
             let mut mom = SlidingMoments::new(rates);
@@ -59,8 +75,7 @@ pub fn fixed(rates: &[f64], lag: usize, window: usize, hop: usize) -> Result<Sch
                 })
                 .collect::<Vec<f64>>()
         })
-        .collect();
-    Ok(Schedule { windows, kurtosis })
+        .collect())
 }
 
 /// Parameters of the kurtosis-adaptive schedule (window sizes and hop in samples).

@@ -7,7 +7,7 @@
 
 use dynavar_core::dynamic::{evaluate_data, evaluate_direct, DynamicOutput};
 use dynavar_core::noise_id::identify;
-use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed, kurtosis_input, Adaptive, Schedule, Window};
+use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed, fixed_windows, kurtosis_input, window_kurtosis, Adaptive, Schedule, Window};
 use std::sync::Mutex;
 use dynavar_core::{CoreError, DataType, Estimator, Prepared, Series, TauSpec};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
@@ -162,6 +162,34 @@ fn schedule_fixed<'py>(
     hop: usize,
 ) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
     schedule_call(py, &data, data_type, |r, lag| fixed(r, lag, window, hop))
+}
+
+/// fixed_windows(n, window, hop) -> (start, length): the windows of schedule_fixed alone.
+#[pyfunction]
+fn fixed_windows_of<'py>(py: Python<'py>, n: usize, window: usize, hop: usize) -> PyResult<(I64Array<'py>, I64Array<'py>)> {
+    let w = run(py, || fixed_windows(n, window, hop))?;
+    let start: Vec<i64> = w.iter().map(|w| w.start as i64).collect();
+    let len: Vec<i64> = w.iter().map(|w| w.len as i64).collect();
+    Ok((start.into_pyarray(py), len.into_pyarray(py)))
+}
+
+/// window_kurtosis(data, data_type, start, length) -> kurtosis of each window's rate samples
+#[pyfunction]
+fn window_kurtosis_of<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray1<'py, f64>,
+    data_type: &str,
+    start: PyReadonlyArray1<'py, i64>,
+    length: PyReadonlyArray1<'py, i64>,
+) -> PyResult<F64Array<'py>> {
+    let (x, s, l) = (data.as_slice()?, start.as_slice()?, length.as_slice()?);
+    let k = run(py, || {
+        let dt = DataType::parse(data_type)?;
+        let windows = windows_of(s, l)?;
+        let (r, lag) = kurtosis_input(x, dt);
+        window_kurtosis(&r, lag, &windows)
+    })?;
+    Ok(k.into_pyarray(py))
 }
 
 /// schedule_adaptive(data, data_type, min_window, max_window, window_step, threshold,
@@ -328,6 +356,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(noise_id, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_function(wrap_pyfunction!(schedule_fixed, m)?)?;
+    m.add_function(wrap_pyfunction!(fixed_windows_of, m)?)?;
+    m.add_function(wrap_pyfunction!(window_kurtosis_of, m)?)?;
     m.add_function(wrap_pyfunction!(schedule_adaptive, m)?)?;
     m.add_function(wrap_pyfunction!(auto_threshold, m)?)?;
     m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
