@@ -8,8 +8,14 @@ machine fresh memory costs ~0.6 ms per MB in page faults, which a first call pay
 times, the speed ratio allantools/dynavar (best against best), and the extra peak memory of
 the call in units of the input array's size.
 
+With `--rounds R` each (estimator, N) is measured R times, the two libraries alternating, and
+the median, lowest and highest ratio over the rounds are printed: on a shared machine whose
+speed drifts by tens of per cent within minutes, the median of alternating rounds is the
+figure to quote.
+
     python benchmarks/static.py            # N = 1e5, 1e6, 1e7
     python benchmarks/static.py --sizes 100000 1000000 --repeat 3
+    python benchmarks/static.py --sizes 10000000 --rounds 5
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 
@@ -62,18 +69,30 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000, 10_000_000])
     ap.add_argument("--estimators", nargs="+", default=["oadev", "mdev", "totdev"])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=1, help="alternating measurements per (estimator, N)")
     args = ap.parse_args(argv)
+    if args.repeat < 1 or args.rounds < 1:
+        ap.error(f"--repeat={args.repeat} and --rounds={args.rounds} must be >= 1")
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
     print(f"{'estimator':<8} {'N':>10} {'dynavar s':>10} {'(first call)':>12} {'allantools s':>13} {'ratio':>8} {'dynavar mem':>12} {'allantools mem':>15}")
+    summary = []
     for name in args.estimators:
         for n in args.sizes:
-            d = run("dynavar", name, n, args.repeat)
-            a = run("allantools", name, n, args.repeat if n < 10_000_000 else min(2, args.repeat))
-            print(
-                f"{name:<8} {n:>10} {d['seconds']:>10.4f} {d['first']:>12.4f} {a['seconds']:>13.4f} {a['seconds'] / d['seconds']:>7.1f}x"
-                f" {d['extra_bytes'] / d['input_bytes']:>11.1f}x {a['extra_bytes'] / a['input_bytes']:>14.1f}x",
-                flush=True,
-            )
+            ratios = []
+            for _ in range(args.rounds):
+                d = run("dynavar", name, n, args.repeat)
+                a = run("allantools", name, n, args.repeat if n < 10_000_000 else min(2, args.repeat))
+                ratios.append(a["seconds"] / d["seconds"])
+                print(
+                    f"{name:<8} {n:>10} {d['seconds']:>10.4f} {d['first']:>12.4f} {a['seconds']:>13.4f} {ratios[-1]:>7.1f}x"
+                    f" {d['extra_bytes'] / d['input_bytes']:>11.1f}x {a['extra_bytes'] / a['input_bytes']:>14.1f}x",
+                    flush=True,
+                )
+            summary.append((name, n, ratios))
+    if args.rounds > 1:
+        print(f"# ratio over {args.rounds} alternating rounds: median (lowest .. highest)")
+        for name, n, r in summary:
+            print(f"{name:<8} {n:>10} {statistics.median(r):>7.1f}x ({min(r):.1f} .. {max(r):.1f})")
 
 
 if __name__ == "__main__":
