@@ -399,8 +399,13 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize,
         }
     }
     w[last] = 0.0;
-    let t0 = first(off, off + m - 1, off + 1, off + m + 1);
-    let left = crate::running::running_sum_sq(Dd { hi: t0, lo: 0.0 }, w);
+    // each lane of the running sums starts from its exact term (left term i = j + 1:
+    // 2 x_0 - x_{m-i} - 2 x_i + x_{m+i})
+    let seg = crate::running::segment_len(k);
+    let left = crate::running::running_sum_sq_from_starts(std::array::from_fn(|l| {
+        let i = 1 + l * seg;
+        first(off, off + m - i, off + i, off + m + i)
+    }), w);
     // right end: w_j = z[off+n-3-j] - 2 z[off+n-m+j] + z[off+n-2m+j]
     {
         let (a, b, c) = (&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
@@ -409,8 +414,11 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize,
         }
     }
     w[last] = 0.0;
-    let t0 = first(off + n - 1, off + n - 2, off + n - m, off + n - 2 * m);
-    let right = crate::running::running_sum_sq(Dd { hi: t0, lo: 0.0 }, w);
+    // right term j: 2 x_{n-1} - x_{n-2-j} - 2 x_{n-m+j} + x_{n-2m+j}
+    let right = crate::running::running_sum_sq_from_starts(std::array::from_fn(|l| {
+        let j = l * seg;
+        first(off + n - 1, off + n - 2 - j, off + n - m + j, off + n - 2 * m + j)
+    }), w);
     left + right
 }
 

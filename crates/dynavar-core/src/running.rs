@@ -12,7 +12,7 @@
 use crate::dd::Dd;
 
 /// Lanes of the segmented running sums.
-const LANES: usize = 16;
+pub(crate) const LANES: usize = 16;
 
 /// `sum_{k < w.len()} d(k)^2` with `d(k) = d0 + w[0] + ... + w[k-1]` (the last increment is not
 /// used). The block is cut into [`LANES`] segments whose start values come from `d0` and the
@@ -77,6 +77,27 @@ fn segmented<const DOUBLE: bool>(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
             vv.add(tw);
         }
     }
+    run_lanes::<DOUBLE>(w, seg, v, u, fast)
+}
+
+/// `sum_k d(k)^2` with `d(k) = d(0) + w[0] + ... + w[k-1]`, given the exact values at the
+/// segment starts, `starts[l] = d(l * (w.len() / LANES))` (the caller forms them directly, so
+/// no pass over `w` for segment sums is needed and no rounding carries from one segment to the
+/// next). The lanes and the remainder run as in [`running_sum_sq`]. Needs `w.len() >= LANES`.
+#[inline(always)]
+pub(crate) fn running_sum_sq_from_starts(starts: [f64; LANES], w: &[f64]) -> f64 {
+    run_lanes::<false>(w, w.len() / LANES, starts, [0.0; LANES], true)
+}
+
+/// Segment length of [`running_sum_sq_from_starts`] for `len` increments.
+pub(crate) fn segment_len(len: usize) -> usize {
+    len / LANES
+}
+
+/// The lane loops of the segmented forms from the lanes' start values `v` (and `u`), then the
+/// remainder past the last whole segment; the sum of squares.
+#[inline(always)]
+fn run_lanes<const DOUBLE: bool>(w: &[f64], seg: usize, mut v: [f64; LANES], mut u: [f64; LANES], fast: bool) -> f64 {
     let mut sq = [0.0f64; LANES];
     let done = if fast { lanes_fast::<DOUBLE>(w, seg, &mut v, &mut u, &mut sq) } else { 0 };
     for k in done..seg {
@@ -200,6 +221,28 @@ mod tests {
             u.add(x);
         }
         (s1.value(), s2.value())
+    }
+
+    #[test]
+    fn exact_segment_starts_give_the_reference() {
+        for len in [16usize, 17, 100, 1000, 4099, 8191] {
+            let mut w = lcg_normal(len, 3 * len as u64);
+            w[len / 2] = -1e5; // a jump that stays
+            let d0 = 12.5;
+            // the running values at the segment starts, exactly (double-double prefix)
+            let seg = segment_len(len);
+            let mut starts = [0.0; LANES];
+            let mut d = Dd { hi: d0, lo: 0.0 };
+            for (k, &x) in w.iter().enumerate() {
+                if k % seg == 0 && k / seg < LANES {
+                    starts[k / seg] = d.value();
+                }
+                d.add(x);
+            }
+            let got = running_sum_sq_from_starts(starts, &w);
+            let (want, _) = reference(d0, 0.0, &w);
+            assert!((got - want).abs() <= 1e-12 * want, "len {len}: {got} vs {want}");
+        }
     }
 
     #[test]
