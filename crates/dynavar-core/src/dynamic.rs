@@ -929,10 +929,7 @@ mod tests {
         // to hold a whole block, and ends out of order (a long window before short ones), on a
         // record with a bias, a drift and an outlier that lies outside some windows
         let n = 3 * TILE + 777;
-        let mut y = lcg_normal(n, 11);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 1e-3 * i as f64;
-        }
+        let mut y = crate::testutil::biased_drifting(n, 11, 1e4, 1e-3);
         y[TILE + 5] += 1e7;
         let mut w = Vec::new();
         for start in (TILE - 70..TILE + 70).step_by(7) {
@@ -962,10 +959,7 @@ mod tests {
         // the prepared series, over several tiles, with a bias, a drift and an outlier; gaps
         // take the series path
         let n = 5 * TILE + 333;
-        let mut y = lcg_normal(n, 4);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 2e-3 * i as f64;
-        }
+        let mut y = crate::testutil::biased_drifting(n, 4, 1e4, 2e-3);
         y[2 * TILE + 17] = 1e9;
         let sched = fixed(&y, 0, 3000, 7).unwrap();
         let ms = [1usize, 5, 64, 700];
@@ -1002,10 +996,7 @@ mod tests {
 
     #[test]
     fn raw_rates_give_the_same_mirror_terms() {
-        let mut y = lcg_normal(20_000, 7);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 1e-3 * i as f64;
-        }
+        let y = crate::testutil::biased_drifting(20_000, 7, 1e4, 1e-3);
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let sched = fixed(&y, 0, 4000, 250).unwrap();
         let ms = [1usize, 64, 128, 256, 1000];

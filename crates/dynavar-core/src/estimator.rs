@@ -295,10 +295,7 @@ mod tests {
     fn block_sum_path_equals_exact_path_with_outliers_and_gaps() {
         // an outlier as the very first sample, a bias and a drift: the block-sum path (octave,
         // rate data) agrees with the exact angle path; with a NaN or an inf the checked path runs
-        let mut y = lcg_normal(100_003, 8);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 1e-3 * i as f64;
-        }
+        let mut y = crate::testutil::biased_drifting(100_003, 8, 1e4, 1e-3);
         y[0] = 1e9;
         y[77_777] = -1e7;
         let series = Series::new(&y, 4.0, DataType::Rate).unwrap();

@@ -218,10 +218,7 @@ mod tests {
 
     #[test]
     fn sliding_equals_direct_through_outlier_and_drift() {
-        let mut y = lcg_normal(20_000, 2);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 1e-2 * i as f64;
-        }
+        let mut y = crate::testutil::biased_drifting(20_000, 2, 1e4, 1e-2);
         y[5000] = 1e8;
         y[7000] = f64::NAN;
         let mut s = SlidingMoments::new(&y);

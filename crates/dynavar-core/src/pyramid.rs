@@ -826,10 +826,7 @@ mod tests {
 
     #[test]
     fn total_edges_equal_exact_reflections() {
-        let mut y = lcg_normal(5001, 3);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 50.0 + 1e-3 * i as f64;
-        }
+        let y = crate::testutil::biased_drifting(5001, 3, 50.0, 1e-3);
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let x = crate::kernels::Points { hi: &s.hi, lo: &s.lo };
         let mean = finite_mean(&y);
@@ -846,10 +843,7 @@ mod tests {
         // factors that are multiples of the block (block-started runs, both ends misaligned
         // with the record length) and one that is not; a drift, a bias and an outlier
         let n = 200_003;
-        let mut y = lcg_normal(n, 11);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 2e-3 * i as f64;
-        }
+        let mut y = crate::testutil::biased_drifting(n, 11, 1e4, 2e-3);
         y[n - 5000] = 1e8;
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let x = crate::kernels::Points { hi: &s.hi, lo: &s.lo };
@@ -890,10 +884,7 @@ mod tests {
     fn large_factor_task_order_changes_nothing() {
         // four large factors (2^15 .. 2^18) in one or more groups, chains cut into pieces or not
         let n = 600_001;
-        let mut y = lcg_normal(n, 7);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 1e-3 * i as f64;
-        }
+        let y = crate::testutil::biased_drifting(n, 7, 1e4, 1e-3);
         let mean = finite_mean(&y);
         let ms: Vec<usize> = (0..20).map(|j| 1usize << j).collect();
         for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Totdev] {
@@ -912,10 +903,7 @@ mod tests {
     #[test]
     fn pyramid_equals_exact_kernels() {
         for &n in &[1000usize, 70_001, 300_000] {
-            let mut y = lcg_normal(n, n as u64);
-            for (i, v) in y.iter_mut().enumerate() {
-                *v += 1e3 + 1e-4 * i as f64;
-            }
+            let mut y = crate::testutil::biased_drifting(n, n as u64, 1e3, 1e-4);
             if n > 1000 {
                 y[n / 3] = 1e8; // an outlier: block sums keep it local
             }

@@ -459,10 +459,7 @@ mod tests {
         // several chunks, a bias, a drift and an outlier: the chunked running sums with their
         // offsets give the same points as one serial double-double sum
         let n = 3 * PREFIX_CHUNK + 1234;
-        let mut y = crate::testutil::lcg_normal(n, 21);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v += 1e4 + 1e-3 * i as f64;
-        }
+        let mut y = crate::testutil::biased_drifting(n, 21, 1e4, 1e-3);
         y[PREFIX_CHUNK + 7] = 1e9;
         let mean = finite_mean(&y);
         let (hi, lo) = angle_parallel(&y, mean);

@@ -16,6 +16,16 @@ pub fn lcg_normal(n: usize, seed: u64) -> Vec<f64> {
         .collect()
 }
 
+/// [`lcg_normal`] plus a bias and a linear drift: `bias + drift i` added to sample i (the
+/// records of the exactness tests, whose terms the bias must not disturb).
+pub fn biased_drifting(n: usize, seed: u64, bias: f64, drift: f64) -> Vec<f64> {
+    let mut y = lcg_normal(n, seed);
+    for (i, v) in y.iter_mut().enumerate() {
+        *v += bias + drift * i as f64;
+    }
+    y
+}
+
 /// Naive sum of squared second differences (plain loops, f64).
 pub fn naive_d2(x: &[f64], m: usize, stride: usize) -> (f64, u64) {
     let mut s = 0.0;
