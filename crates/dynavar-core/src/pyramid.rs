@@ -18,8 +18,8 @@
 //! `d2(i+1) = d2(i) + z_{i+2m} - 2 z_{i+m} + z_i` (the MVAR inner sum with one more running
 //! level), started at every block from exact block sums (and first moments, for the triangle
 //! sums) and carried as segmented running sums ([`crate::running`]), so no rounding crosses a
-//! block; one task takes one block at every large factor, so the input chunks that several
-//! factors read are fetched once. TOTVAR's mirror-image terms at both ends run the same way
+//! block; the blocks run in chains that keep the input chunks several of them read in the
+//! core's cache (`Order`). TOTVAR's mirror-image terms at both ends run the same way
 //! ([`total_edges_all`]), their block sums taken from the same tile pass.
 //!
 //! Block sums are local: a large value (an outlier, a step) only enters the terms that contain
@@ -439,8 +439,8 @@ fn large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, 
 wide_fn!(large_block = large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
 
 /// Numerators at the large factors `ms` (multiples of BLOCK): each block of term positions is
-/// started from the exact block sums and then runs along the record ([`running_sum_sq`]). One task takes one block at every factor, so the chunks of the input
-/// that several factors read (the factors are powers of two) are fetched once.
+/// started from the exact block sums and then runs along the record ([`running_sum_sq`]), the
+/// blocks in the task order `order`.
 fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: Order) -> Vec<f64> {
     let m_samples = y.len();
     let s_at = |a: usize, m: usize| pd[(a + m) / BLOCK].sub(pd[a / BLOCK]); // S_m(a), a a multiple of BLOCK
@@ -466,61 +466,56 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: O
         let s1 = s_at(a + m, m);
         d.sub(Dd { hi: 2.0 * s1.hi, lo: 2.0 * s1.lo })
     };
+    // one task per (factor, block), factor by factor, so that each factor's values are summed
+    // in block order; the jobs (see `Order`) only choose where and when each runs
+    let blocks: Vec<usize> = ms.iter().map(|&m| positions(k, m_samples, m).div_ceil(BLOCK)).collect();
+    let tasks: Vec<(usize, usize)> = blocks.iter().enumerate().flat_map(|(fi, &nb)| (0..nb).map(move |bi| (fi, bi))).collect();
+    let first: Vec<usize> = blocks.iter().scan(0, |at, &nb| Some(std::mem::replace(at, *at + nb))).collect();
     let Order { group, piece } = order;
-    let mut pieces: Vec<(usize, usize, usize)> = Vec::new(); // (first factor index, first block, stride)
+    let mut jobs: Vec<Vec<usize>> = Vec::new();
     for g0 in (0..ms.len()).step_by(group) {
+        let g1 = (g0 + group).min(ms.len());
         let stride = (ms[g0] / BLOCK).max(1);
-        let blocks = positions(k, m_samples, ms[g0]).div_ceil(BLOCK);
-        for r in 0..stride.min(blocks) {
-            let steps = (blocks - r).div_ceil(stride);
-            for p in (0..steps).step_by(piece) {
-                pieces.push((g0, r + p * stride, stride));
+        for r in 0..stride.min(blocks[g0]) {
+            let chain: Vec<usize> = (r..blocks[g0]).step_by(stride).collect();
+            for part in chain.chunks(piece) {
+                let mut job = Vec::with_capacity(part.len() * (g1 - g0));
+                for &bi in part {
+                    job.extend((g0..g1).filter(|&fi| bi < blocks[fi]).map(|fi| first[fi] + bi));
+                }
+                jobs.push(job);
             }
         }
     }
-    let per_piece: Vec<Vec<(usize, usize, f64)>> = pieces
-        .into_par_iter()
-        .map_init(
-            || vec![0.0f64; BLOCK],
-            |w, (g0, b0, stride)| {
-                let g1 = (g0 + group).min(ms.len());
-                let blocks = positions(k, m_samples, ms[g0]).div_ceil(BLOCK);
-                let mut out = Vec::with_capacity(piece.min(blocks.div_ceil(stride)) * (g1 - g0));
-                for bi in (b0..blocks).step_by(stride).take(piece) {
-                    let a = bi * BLOCK;
-                    for (fi, &m) in ms.iter().enumerate().take(g1).skip(g0) {
-                        let n_pos = positions(k, m_samples, m);
-                        if a >= n_pos {
-                            continue;
-                        }
-                        let cnt = (n_pos - a).min(BLOCK);
-                        let (d0, v0) = match k {
-                            Kind::Allan => (s_at(a + m, m).sub(s_at(a, m)), Dd::ZERO),
-                            Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
-                            Kind::Modified => (d3_at(a, m), t_at(a + m, m).sub(t_at(a, m))),
-                        };
-                        out.push((fi, bi, large_block(y, k, m, a, cnt, d0, v0, w)));
-                    }
-                }
-                out
-            },
-        )
-        .collect();
-    let n_blocks = ms.first().map(|&m| positions(k, m_samples, m).div_ceil(BLOCK)).unwrap_or(0);
-    let mut values = vec![vec![0.0f64; n_blocks]; ms.len()];
-    for (fi, bi, v) in per_piece.into_iter().flatten() {
-        values[fi][bi] = v;
+    let values = run_jobs(tasks.len(), &jobs, |t, w| {
+        let (fi, bi) = tasks[t];
+        let (m, a) = (ms[fi], bi * BLOCK);
+        let cnt = (positions(k, m_samples, m) - a).min(BLOCK);
+        let (d0, v0) = match k {
+            Kind::Allan => (s_at(a + m, m).sub(s_at(a, m)), Dd::ZERO),
+            Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
+            Kind::Modified => (d3_at(a, m), t_at(a + m, m).sub(t_at(a, m))),
+        };
+        large_block(y, k, m, a, cnt, d0, v0, w)
+    });
+    let mut acc = vec![Dd::ZERO; ms.len()];
+    for (&(fi, _), v) in tasks.iter().zip(values) {
+        acc[fi].add(v);
+    }
+    acc.iter().map(|a| a.value()).collect()
+}
+
+/// Runs `f(task, buf)` for the task indices of every job (the jobs in parallel; a job's tasks
+/// in its order on one thread, with one scratch block `buf`) and returns the values by task
+/// index. The jobs choose an order for the caches; what the caller sums afterwards, and in
+/// what order, does not depend on them.
+fn run_jobs(n_tasks: usize, jobs: &[Vec<usize>], f: impl Fn(usize, &mut [f64]) -> f64 + Sync) -> Vec<f64> {
+    let done: Vec<Vec<(usize, f64)>> = jobs.par_iter().map_init(|| vec![0.0f64; BLOCK], |w, job| job.iter().map(|&t| (t, f(t, w))).collect()).collect();
+    let mut values = vec![0.0f64; n_tasks];
+    for (t, v) in done.into_iter().flatten() {
+        values[t] = v;
     }
     values
-        .iter()
-        .map(|per_block| {
-            let mut s = Dd::ZERO;
-            for &p in per_block {
-                s.add(p);
-            }
-            s.value()
-        })
-        .collect()
 }
 
 /// The task order of [`large_levels`]. The factors go in groups of `group` consecutive ones
@@ -540,9 +535,7 @@ struct Order {
 impl Order {
     /// The measured best on the project machine (2 MiB of L2 per core): three factors per group
     /// (a window of 9 chunks for the Allan terms, 13 for the wider Hadamard and modified terms).
-    fn default_for(_k: Kind) -> Order {
-        Order { group: 3, piece: 64 }
-    }
+    const BEST: Order = Order { group: 3, piece: 64 };
 }
 
 /// Numerators and term counts of `est` at the power-of-two factors `ms` (ascending) on rate data
@@ -565,7 +558,7 @@ pub struct Ends {
 /// removed from every sample (any value near the data will do: the statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
 pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
-    sums_ends_in(y, mean, est, ms, want_ends, Order::default_for(kind(est)))
+    sums_ends_in(y, mean, est, ms, want_ends, Order::BEST)
 }
 
 /// [`sums_ends`] with the large factors' tasks in the order `order`.
@@ -786,27 +779,13 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
             jobs.push(job);
         }
     }
-    let done: Vec<Vec<(usize, f64)>> = jobs
-        .par_iter()
-        .map_init(
-            || vec![0.0f64; BLOCK],
-            |w, job| {
-                job.iter()
-                    .map(|&t| {
-                        let (mi, left, i0, len) = tasks[t];
-                        let m = ms[mi];
-                        let c = c_at(left, i0);
-                        let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
-                        (t, edge_block(y, left, m, i0, len, d0, w))
-                    })
-                    .collect()
-            },
-        )
-        .collect();
-    let mut parts = vec![0.0f64; tasks.len()];
-    for (t, v) in done.into_iter().flatten() {
-        parts[t] = v;
-    }
+    let parts = run_jobs(tasks.len(), &jobs, |t, w| {
+        let (mi, left, i0, len) = tasks[t];
+        let m = ms[mi];
+        let c = c_at(left, i0);
+        let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
+        edge_block(y, left, m, i0, len, d0, w)
+    });
     let mut acc = vec![Dd::ZERO; ms.len()];
     for (&(mi, ..), p) in tasks.iter().zip(parts) {
         acc[mi].add(p);
@@ -891,7 +870,7 @@ mod tests {
             let ms: Vec<usize> = ms.iter().copied().filter(|&m| m <= est.max_m(n + 1)).collect();
             assert!(ms.iter().filter(|&&m| m > BLOCK).count() >= 3, "{est:?}: too few large factors");
             let want = sums_ends_in(&y, mean, est, &ms, false, Order { group: 1, piece: usize::MAX }).unwrap().0;
-            for order in [Order::default_for(kind(est)), Order { group: 2, piece: 3 }, Order { group: 4, piece: 1 }] {
+            for order in [Order::BEST, Order { group: 2, piece: 3 }, Order { group: 4, piece: 1 }] {
                 let got = sums_ends_in(&y, mean, est, &ms, false, order).unwrap().0;
                 for (g, w) in got.iter().zip(&want) {
                     assert_eq!((g.sum.to_bits(), g.n), (w.sum.to_bits(), w.n), "{est:?} group {} piece {}", order.group, order.piece);
