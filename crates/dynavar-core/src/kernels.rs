@@ -430,9 +430,9 @@ pub fn rates(x: Points<'_>) -> Vec<f64> {
     x.hi.windows(2).zip(x.lo.windows(2)).map(|(h, l)| (h[1] - h[0]) + (l[1] - l[0])).collect()
 }
 
-/// [`total_reflected`] with the gap-free fast paths where they apply: given the rates (`(z, c)`:
-/// `z_k - c` are the rates between the points, as from [`rates`] with `c = 0` or the raw rate
-/// samples with the removed mean) and from `RUNNING_MIN_M` on, by running increments (`buf` is
+/// [`total_reflected`] with the gap-free fast paths where they apply: given the rates `z`
+/// between the points up to a constant offset (as from [`rates`], or the raw rate samples: the
+/// increments cancel any offset) and from `RUNNING_MIN_M` on, by running increments (`buf` is
 /// grown to `m` as needed), else term by term.
 pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
     if gaps.is_none() && n >= 3 && 2 * m <= n - 1 {

@@ -12,7 +12,7 @@
 use crate::dd::Dd;
 
 /// Lanes of the segmented running sums.
-pub(crate) const LANES: usize = 16;
+const LANES: usize = 16;
 
 /// `sum_{k < w.len()} d(k)^2` with `d(k) = d0 + w[0] + ... + w[k-1]` (the last increment is not
 /// used). The block is cut into [`LANES`] segments whose start values come from `d0` and the
@@ -86,7 +86,7 @@ fn segmented<const DOUBLE: bool>(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
 /// next). The lanes and the remainder run as in [`running_sum_sq`]. Needs `w.len() >= LANES`.
 #[inline(always)]
 pub(crate) fn running_sum_sq_from_starts(starts: [f64; LANES], w: &[f64]) -> f64 {
-    run_lanes::<false>(w, w.len() / LANES, starts, [0.0; LANES], true)
+    run_lanes::<false>(w, segment_len(w.len()), starts, [0.0; LANES], true)
 }
 
 /// Segment length of [`running_sum_sq_from_starts`] for `len` increments.
