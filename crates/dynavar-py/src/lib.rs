@@ -7,7 +7,7 @@
 
 use dynavar_core::dynamic::{evaluate_data, evaluate_direct, DynamicOutput};
 use dynavar_core::noise_id::identify;
-use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed, fixed_windows, kurtosis_input, window_kurtosis, Adaptive, Schedule, Window};
+use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed_windows, kurtosis_input, window_kurtosis, Adaptive, Schedule, Window};
 use std::sync::Mutex;
 use dynavar_core::{CoreError, DataType, Estimator, Prepared, Series, TauSpec};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
@@ -131,9 +131,15 @@ fn noise_id<'py>(
 type I64Array<'py> = Bound<'py, PyArray1<i64>>;
 
 fn schedule_out<'py>(py: Python<'py>, s: Schedule) -> (I64Array<'py>, I64Array<'py>, F64Array<'py>) {
-    let start: Vec<i64> = s.windows.iter().map(|w| w.start as i64).collect();
-    let len: Vec<i64> = s.windows.iter().map(|w| w.len as i64).collect();
-    (start.into_pyarray(py), len.into_pyarray(py), s.kurtosis.into_pyarray(py))
+    let (start, len) = windows_out(py, &s.windows);
+    (start, len, s.kurtosis.into_pyarray(py))
+}
+
+/// The windows' starts and lengths as int64 arrays.
+fn windows_out<'py>(py: Python<'py>, w: &[Window]) -> (I64Array<'py>, I64Array<'py>) {
+    let start: Vec<i64> = w.iter().map(|w| w.start as i64).collect();
+    let len: Vec<i64> = w.iter().map(|w| w.len as i64).collect();
+    (start.into_pyarray(py), len.into_pyarray(py))
 }
 
 /// Runs a schedule builder on the kurtosis input of `data`.
@@ -152,28 +158,15 @@ fn schedule_call<'py>(
     Ok(schedule_out(py, s))
 }
 
-/// schedule_fixed(data, data_type, window, hop) -> (start, length, kurtosis)
-#[pyfunction]
-fn schedule_fixed<'py>(
-    py: Python<'py>,
-    data: PyReadonlyArray1<'py, f64>,
-    data_type: &str,
-    window: usize,
-    hop: usize,
-) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
-    schedule_call(py, &data, data_type, |r, lag| fixed(r, lag, window, hop))
-}
-
-/// fixed_windows(n, window, hop) -> (start, length): the windows of schedule_fixed alone.
+/// fixed_windows_of(n, window, hop) -> (start, length): DAVAR's windows over n samples (their
+/// kurtosis comes from window_kurtosis_of, when asked for).
 #[pyfunction]
 fn fixed_windows_of<'py>(py: Python<'py>, n: usize, window: usize, hop: usize) -> PyResult<(I64Array<'py>, I64Array<'py>)> {
     let w = run(py, || fixed_windows(n, window, hop))?;
-    let start: Vec<i64> = w.iter().map(|w| w.start as i64).collect();
-    let len: Vec<i64> = w.iter().map(|w| w.len as i64).collect();
-    Ok((start.into_pyarray(py), len.into_pyarray(py)))
+    Ok(windows_out(py, &w))
 }
 
-/// window_kurtosis(data, data_type, start, length) -> kurtosis of each window's rate samples
+/// window_kurtosis_of(data, data_type, start, length) -> kurtosis of each window's rate samples
 #[pyfunction]
 fn window_kurtosis_of<'py>(
     py: Python<'py>,
@@ -355,7 +348,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(static_dev, m)?)?;
     m.add_function(wrap_pyfunction!(noise_id, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
-    m.add_function(wrap_pyfunction!(schedule_fixed, m)?)?;
     m.add_function(wrap_pyfunction!(fixed_windows_of, m)?)?;
     m.add_function(wrap_pyfunction!(window_kurtosis_of, m)?)?;
     m.add_function(wrap_pyfunction!(schedule_adaptive, m)?)?;
