@@ -19,7 +19,7 @@
 //! level), started at every block from exact block sums (and first moments, for the triangle
 //! sums) and carried as segmented running sums ([`crate::running`]), so no rounding crosses a
 //! block; the blocks run in chains that keep the input chunks several of them read in the
-//! core's cache (`Order`). TOTVAR's mirror-image terms at both ends run the same way
+//! core's cache (`TaskOrder`). TOTVAR's mirror-image terms at both ends run the same way
 //! ([`total_edges_all`]), their block sums taken from the same tile pass.
 //!
 //! Block sums are local: a large value (an outlier, a step) only enters the terms that contain
@@ -441,7 +441,7 @@ wide_fn!(large_block = large_block_body(z: &[f64], k: Kind, m: usize, a: usize, 
 /// Numerators at the large factors `ms` (multiples of BLOCK): each block of term positions is
 /// started from the exact block sums and then runs along the record ([`running_sum_sq`]), the
 /// blocks in the task order `order`.
-fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: Order) -> Vec<f64> {
+fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: TaskOrder) -> Vec<f64> {
     let m_samples = y.len();
     let s_at = |a: usize, m: usize| pd[(a + m) / BLOCK].sub(pd[a / BLOCK]); // S_m(a), a a multiple of BLOCK
     // triangle sum T_m(a) from block sums D_b and first moments F_b (weights affine per block)
@@ -467,11 +467,11 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: O
         d.sub(Dd { hi: 2.0 * s1.hi, lo: 2.0 * s1.lo })
     };
     // one task per (factor, block), factor by factor, so that each factor's values are summed
-    // in block order; the jobs (see `Order`) only choose where and when each runs
+    // in block order; the jobs (see `TaskOrder`) only choose where and when each runs
     let blocks: Vec<usize> = ms.iter().map(|&m| positions(k, m_samples, m).div_ceil(BLOCK)).collect();
     let tasks: Vec<(usize, usize)> = blocks.iter().enumerate().flat_map(|(fi, &nb)| (0..nb).map(move |bi| (fi, bi))).collect();
     let first: Vec<usize> = blocks.iter().scan(0, |at, &nb| Some(std::mem::replace(at, *at + nb))).collect();
-    let Order { group, piece } = order;
+    let TaskOrder { group, piece } = order;
     let mut jobs: Vec<Vec<usize>> = Vec::new();
     for g0 in (0..ms.len()).step_by(group) {
         let g1 = (g0 + group).min(ms.len());
@@ -527,15 +527,15 @@ fn run_jobs(n_tasks: usize, jobs: &[Vec<usize>], f: impl Fn(usize, &mut [f64]) -
 /// of at most `piece` blocks, which the threads share. The order changes nothing in the results:
 /// each (block, factor) value is computed alone, and they are summed in block order.
 #[derive(Clone, Copy)]
-struct Order {
+struct TaskOrder {
     group: usize,
     piece: usize,
 }
 
-impl Order {
+impl TaskOrder {
     /// The measured best on the project machine (2 MiB of L2 per core): three factors per group
     /// (a window of 9 chunks for the Allan terms, 13 for the wider Hadamard and modified terms).
-    const BEST: Order = Order { group: 3, piece: 64 };
+    const BEST: TaskOrder = TaskOrder { group: 3, piece: 64 };
 }
 
 /// Numerators and term counts of `est` at the power-of-two factors `ms` (ascending) on rate data
@@ -558,11 +558,11 @@ pub struct Ends {
 /// removed from every sample (any value near the data will do: the statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
 pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
-    sums_ends_in(y, mean, est, ms, want_ends, Order::BEST)
+    sums_ends_in(y, mean, est, ms, want_ends, TaskOrder::BEST)
 }
 
 /// [`sums_ends`] with the large factors' tasks in the order `order`.
-fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool, order: Order) -> Option<(Vec<SumN>, Option<Ends>)> {
+fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool, order: TaskOrder) -> Option<(Vec<SumN>, Option<Ends>)> {
     let k = kind(est);
     let m_samples = y.len();
     let small: Vec<(u32, usize)> = ms
@@ -869,8 +869,8 @@ mod tests {
         for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Totdev] {
             let ms: Vec<usize> = ms.iter().copied().filter(|&m| m <= est.max_m(n + 1)).collect();
             assert!(ms.iter().filter(|&&m| m > BLOCK).count() >= 3, "{est:?}: too few large factors");
-            let want = sums_ends_in(&y, mean, est, &ms, false, Order { group: 1, piece: usize::MAX }).unwrap().0;
-            for order in [Order::BEST, Order { group: 2, piece: 3 }, Order { group: 4, piece: 1 }] {
+            let want = sums_ends_in(&y, mean, est, &ms, false, TaskOrder { group: 1, piece: usize::MAX }).unwrap().0;
+            for order in [TaskOrder::BEST, TaskOrder { group: 2, piece: 3 }, TaskOrder { group: 4, piece: 1 }] {
                 let got = sums_ends_in(&y, mean, est, &ms, false, order).unwrap().0;
                 for (g, w) in got.iter().zip(&want) {
                     assert_eq!((g.sum.to_bits(), g.n), (w.sum.to_bits(), w.n), "{est:?} group {} piece {}", order.group, order.piece);
