@@ -10,13 +10,12 @@ fn main() {
     let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
     let x = Points { hi: &s.hi, lo: &s.lo };
     let reps = 2000;
-    let mut buf = Vec::new();
     let z = dynavar_core::kernels::rates(x);
     for m in [64usize, 1024, 8192] {
         let t = Instant::now();
         let mut acc = 0.0;
         for r in 0..reps {
-            acc += total_reflected_fast(x, Some(&z), &s.gaps, r % 64, 32768, m, &mut buf).sum;
+            acc += total_reflected_fast(x, Some(&z), &s.gaps, r % 64, 32768, m).sum;
         }
         let dt = t.elapsed().as_secs_f64();
         println!("m={m}: {:.2} ns/term ({acc:.3e})", dt * 1e9 / (reps as f64 * 2.0 * (m - 1) as f64));

@@ -666,7 +666,7 @@ fn surface_gap_free(
     // variance = scale * sum / n
     let scale: Vec<f64> = ms.iter().map(|&m| variance_from(est, m, rec.tau0, rec.unit2, SumN { sum: 1.0, n: 1 })).collect();
     let mirror = if est == Estimator::Totdev { rec.mirror } else { None };
-    let row = |rbuf: &mut Vec<f64>, e: usize| {
+    let row = |e: usize| {
         let s = span(e);
         let (p0, nw) = (s.0, s.1 - s.0);
         for ti in 0..t {
@@ -687,7 +687,7 @@ fn surface_gap_free(
                 };
                 let mut n = (b - a) as u64;
                 if let Some((x, rates, gaps)) = mirror {
-                    let r = total_reflected_fast(x, rates, gaps, p0, nw, m, rbuf);
+                    let r = total_reflected_fast(x, rates, gaps, p0, nw, m);
                     sum += r.sum;
                     n += r.n;
                 }
@@ -703,7 +703,7 @@ fn surface_gap_free(
             }
         }
     };
-    in_batches(ne, batches3, batches1, total, progress, |r| r.into_par_iter().with_min_len(64).for_each_init(Vec::new, row))
+    in_batches(ne, batches3, batches1, total, progress, |r| r.into_par_iter().with_min_len(64).for_each(row))
 }
 
 /// Interior terms of a record of `n` points at factor `m`.
@@ -825,7 +825,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                 .zip(windows.par_iter())
                 .enumerate()
                 .with_min_len(256)
-                .for_each_init(Vec::new, |rbuf, (ei, ((drow, nrow), &w))| {
+                .for_each(|(ei, ((drow, nrow), &w))| {
                     let (p0, nw) = window_points(w, series.data_type);
                     drow[ti] = f64::NAN;
                     if m > est.max_m(nw) {
@@ -834,7 +834,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                     let (a, b) = ranges[ei];
                     let mut s = pre.range(a, b - a);
                     if matches!(est, Estimator::Totdev) {
-                        let r = total_reflected_fast(prep.points(), rates, gaps, p0, nw, m, rbuf);
+                        let r = total_reflected_fast(prep.points(), rates, gaps, p0, nw, m);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };
                     }
                     if s.n >= 2 {

@@ -14,6 +14,7 @@
 //! added in a fixed order, so results do not depend on thread scheduling.
 
 use crate::dd::Dd;
+use crate::running::{running_sum_sq_streams, Three};
 use crate::series::Gaps;
 use rayon::prelude::*;
 
@@ -378,51 +379,38 @@ pub const RUNNING_MIN_M: usize = 128;
 /// `z_k = x_{k+1} - x_k` (exact differences of the split points, [`rates`]), the left-end term
 /// `t_i = 2 x_0 - x_{m-i} - 2 x_i + x_{m+i}` (offsets from `off`) moves by
 /// `z_{m+i} - 2 z_i + z_{m-i-1}`, the right-end one likewise with the record reversed; the first
-/// term of each end is formed exactly and the rest run as segmented sums
-/// ([`crate::running::running_sum_sq`]). `buf` holds at least `m - 1` values.
+/// term of each lane of the segmented sums is formed exactly and the rest run by the
+/// increments, formed where the lanes read them ([`running_sum_sq_streams`]).
 #[inline(always)]
-fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64 {
+fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize) -> f64 {
     let k = m - 1;
     let first = |x0: usize, r: usize, j: usize, p: usize| -> f64 {
         let (x2h, x2l) = (2.0 * h[x0], 2.0 * l[x0]);
         (((x2h - h[r]) - 2.0 * h[j]) + h[p]) + (((x2l - l[r]) - 2.0 * l[j]) + l[p])
     };
-    let w = &mut buf[..k];
     let last = k - 1;
-    // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1, formed as
-    // (a - b) + (c - b): each difference is exact when its rates are within a factor of two of
-    // each other (a bias), so an offset of the rates cancels without being removed
-    {
-        let (a, b, c) = (&z[off + m + 1..off + m + 1 + last], &z[off + 1..off + 1 + last], &z[off + m - 1 - last..off + m - 1]);
-        for (((wj, &aj), &bj), &cj) in w[..last].iter_mut().zip(a).zip(b).zip(c.iter().rev()) {
-            *wj = (aj - bj) + (cj - bj);
-        }
-    }
-    w[last] = 0.0;
-    // each lane of the running sums starts from its exact term (left term i = j + 1:
-    // 2 x_0 - x_{m-i} - 2 x_i + x_{m+i})
     let seg = crate::running::segment_len(k);
-    let left = crate::running::running_sum_sq_from_starts(std::array::from_fn(|l| {
+    // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1, formed as
+    // (a - b) + (c - b) where the lanes read them (`Three`); each lane starts from its exact
+    // term (left term i = j + 1: 2 x_0 - x_{m-i} - 2 x_i + x_{m+i})
+    let inc = Three::<false, false, true>::new(&z[off + m + 1..off + m + 1 + last], &z[off + 1..off + 1 + last], &z[off + m - 1 - last..off + m - 1]);
+    let starts = std::array::from_fn(|l| {
         let i = 1 + l * seg;
         first(off, off + m - i, off + i, off + m + i)
-    }), w);
-    // right end: w_j = z[off+n-3-j] - 2 z[off+n-m+j] + z[off+n-2m+j]
-    {
-        let (a, b, c) = (&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
-        for (((wj, &aj), &bj), &cj) in w[..last].iter_mut().zip(a.iter().rev()).zip(b).zip(c) {
-            *wj = (aj - bj) + (cj - bj);
-        }
-    }
-    w[last] = 0.0;
-    // right term j: 2 x_{n-1} - x_{n-2-j} - 2 x_{n-m+j} + x_{n-2m+j}
-    let right = crate::running::running_sum_sq_from_starts(std::array::from_fn(|l| {
+    });
+    let left = running_sum_sq_streams(starts, &inc, k);
+    // right end: w_j = z[off+n-3-j] - 2 z[off+n-m+j] + z[off+n-2m+j]; right term j:
+    // 2 x_{n-1} - x_{n-2-j} - 2 x_{n-m+j} + x_{n-2m+j}
+    let inc = Three::<true, false, false>::new(&z[off + n - 2 - last..off + n - 2], &z[off + n - m..off + n - m + last], &z[off + n - 2 * m..off + n - 2 * m + last]);
+    let starts = std::array::from_fn(|l| {
         let j = l * seg;
         first(off + n - 1, off + n - 2 - j, off + n - m + j, off + n - 2 * m + j)
-    }), w);
+    });
+    let right = running_sum_sq_streams(starts, &inc, k);
     left + right
 }
 
-wide_fn!(reflected_running = reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize, buf: &mut [f64]) -> f64);
+wide_fn!(reflected_running = reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize, m: usize) -> f64);
 
 /// The rates between consecutive points, `z_k = x_{k+1} - x_k` (the high parts lie on one grid,
 /// so their difference is exact; one rounding in all).
@@ -432,16 +420,13 @@ pub fn rates(x: Points<'_>) -> Vec<f64> {
 
 /// [`total_reflected`] with the gap-free fast paths where they apply: given the rates `z`
 /// between the points up to a constant offset (as from [`rates`], or the raw rate samples: the
-/// increments cancel any offset) and from `RUNNING_MIN_M` on, by running increments (`buf` is
-/// grown to `m` as needed), else term by term.
-pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, off: usize, n: usize, m: usize, buf: &mut Vec<f64>) -> SumN {
+/// increments cancel any offset) and from `RUNNING_MIN_M` on, by running increments, else term
+/// by term.
+pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, off: usize, n: usize, m: usize) -> SumN {
     if gaps.is_none() && n >= 3 && 2 * m <= n - 1 {
         let cnt = 2 * (m - 1);
         if let (Some(z), true) = (rates, m >= RUNNING_MIN_M) {
-            if buf.len() < m {
-                buf.resize(m, 0.0);
-            }
-            return SumN { sum: reflected_running(x.hi, x.lo, z, off, n, m, buf), n: cnt as u64 };
+            return SumN { sum: reflected_running(x.hi, x.lo, z, off, n, m), n: cnt as u64 };
         }
         return SumN { sum: reflected_block(x.hi, x.lo, off, n, m), n: cnt as u64 };
     }
@@ -450,7 +435,7 @@ pub fn total_reflected_fast(x: Points<'_>, rates: Option<&[f64]>, gaps: &Gaps, o
 
 /// [`total_reflected`] over a whole record.
 pub fn total_reflected_sum(x: Points<'_>, gaps: &Gaps, m: usize) -> SumN {
-    total_reflected_fast(x, None, gaps, 0, x.len(), m, &mut Vec::new())
+    total_reflected_fast(x, None, gaps, 0, x.len(), m)
 }
 
 #[cfg(test)]
@@ -495,7 +480,7 @@ mod tests {
                     continue;
                 }
                 let z = rates(x);
-                let a = total_reflected_fast(x, Some(&z), &s.gaps, off, n, m, &mut Vec::new());
+                let a = total_reflected_fast(x, Some(&z), &s.gaps, off, n, m);
                 let b = total_reflected(x, &s.gaps, off, n, m);
                 assert_eq!(a.n, b.n);
                 assert!((a.sum - b.sum).abs() <= 1e-12 * b.sum.max(1e-300), "off={off} n={n} m={m}");

@@ -77,46 +77,157 @@ fn segmented<const DOUBLE: bool>(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
             vv.add(tw);
         }
     }
-    run_lanes::<DOUBLE>(w, seg, v, u, fast)
+    run_lanes::<DOUBLE, [f64]>(w, w.len(), v, u, fast)
 }
 
-/// `sum_k d(k)^2` with `d(k) = d(0) + w[0] + ... + w[k-1]`, given the exact values at the
-/// segment starts, `starts[l] = d(l * (w.len() / LANES))` (the caller forms them directly, so
-/// no pass over `w` for segment sums is needed and no rounding carries from one segment to the
-/// next). The lanes and the remainder run as in [`running_sum_sq`]. Needs `w.len() >= LANES`.
+/// `sum_{k < terms} d(k)^2` with `d(k) = d(0) + w[0] + ... + w[k-1]`, given the exact values
+/// at the segment starts, `starts[l] = d(l * (terms / LANES))` (the caller forms them directly,
+/// so no pass over the increments for segment sums is needed and no rounding carries from one
+/// segment to the next). The increments come from `inc`, a slice or values formed where the
+/// lanes read them ([`Three`]: no buffer of increments is written and read back); `inc.len()` is
+/// at least `terms - 1` (the increment after the last term is never read). The lanes and the
+/// remainder run as in [`running_sum_sq`]; a formed source gives the same bits as the slice of
+/// the same increments. Needs `terms >= LANES`.
 #[inline(always)]
-pub(crate) fn running_sum_sq_from_starts(starts: [f64; LANES], w: &[f64]) -> f64 {
-    run_lanes::<false>(w, segment_len(w.len()), starts, [0.0; LANES], true)
+pub(crate) fn running_sum_sq_streams<I: Increments + ?Sized>(starts: [f64; LANES], inc: &I, terms: usize) -> f64 {
+    run_lanes::<false, I>(inc, terms, starts, [0.0; LANES], true)
 }
 
-/// Segment length of [`running_sum_sq_from_starts`] for `len` increments.
+/// Segment length of [`running_sum_sq_streams`] for `len` terms.
 pub(crate) fn segment_len(len: usize) -> usize {
     len / LANES
 }
 
-/// The lane loops of the segmented forms from the lanes' start values `v` (and `u`), then the
-/// remainder past the last whole segment; the sum of squares.
+/// Where the lane loops read the increments `w[j]`, `j < len()`: a slice, or values formed on
+/// the fly from the samples ([`Three`]).
+pub(crate) trait Increments {
+    /// How many increments can be read.
+    fn len(&self) -> usize;
+    /// `w[j]`, `j < len()`.
+    fn at(&self, j: usize) -> f64;
+    /// `w[j .. j + 4]` as one vector.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and `j + 4 <= len()`.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn at4(&self, j: usize) -> std::arch::x86_64::__m256d;
+}
+
+impl Increments for [f64] {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        <[f64]>::len(self)
+    }
+    #[inline(always)]
+    fn at(&self, j: usize) -> f64 {
+        self[j]
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn at4(&self, j: usize) -> std::arch::x86_64::__m256d {
+        // SAFETY: j + 4 <= len() (the caller's contract)
+        unsafe { std::arch::x86_64::_mm256_loadu_pd(self.as_ptr().add(j)) }
+    }
+}
+
+/// The increments `w_j = (a_j - b_j) + (c_j - b_j)` of the Allan term at a large factor
+/// (`a`, `b`, `c` the rates at `i + 2m`, `i + m`, `i`) and of the mirror-image TOTVAR terms
+/// (ALGORITHMS.md section 2 in rate form), from three equally long streams, each read forwards
+/// or, with its flag set, backwards (`a_j = a[len - 1 - j]`). Each difference is of two rates
+/// that are within a factor of two of each other under a bias, hence exact (Sterbenz), so no
+/// offset needs removing.
+pub(crate) struct Three<'a, const RA: bool, const RB: bool, const RC: bool> {
+    a: &'a [f64],
+    b: &'a [f64],
+    c: &'a [f64],
+}
+
+impl<'a, const RA: bool, const RB: bool, const RC: bool> Three<'a, RA, RB, RC> {
+    /// The three streams (of equal length).
+    pub(crate) fn new(a: &'a [f64], b: &'a [f64], c: &'a [f64]) -> Self {
+        assert!(a.len() == b.len() && b.len() == c.len(), "streams of {}, {} and {} values", a.len(), b.len(), c.len());
+        Three { a, b, c }
+    }
+}
+
+/// Element `j` of a stream read forwards or backwards.
 #[inline(always)]
-fn run_lanes<const DOUBLE: bool>(w: &[f64], seg: usize, mut v: [f64; LANES], mut u: [f64; LANES], fast: bool) -> f64 {
+fn stream_at<const REV: bool>(s: &[f64], j: usize) -> f64 {
+    if REV {
+        s[s.len() - 1 - j]
+    } else {
+        s[j]
+    }
+}
+
+/// Elements `j .. j + 4` of a stream read forwards or backwards.
+///
+/// # Safety
+/// AVX2 and `j + 4 <= s.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn stream_at4<const REV: bool>(s: &[f64], j: usize) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    // SAFETY: both loads stay inside `s` (j + 4 <= s.len()), and AVX2 is present
+    unsafe {
+        if REV {
+            _mm256_permute4x64_pd(_mm256_loadu_pd(s.as_ptr().add(s.len() - 4 - j)), 0x1B)
+        } else {
+            _mm256_loadu_pd(s.as_ptr().add(j))
+        }
+    }
+}
+
+impl<const RA: bool, const RB: bool, const RC: bool> Increments for Three<'_, RA, RB, RC> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.a.len()
+    }
+    #[inline(always)]
+    fn at(&self, j: usize) -> f64 {
+        let b = stream_at::<RB>(self.b, j);
+        (stream_at::<RA>(self.a, j) - b) + (stream_at::<RC>(self.c, j) - b)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn at4(&self, j: usize) -> std::arch::x86_64::__m256d {
+        use std::arch::x86_64::*;
+        // SAFETY: j + 4 <= len() (the caller's contract), the streams are equally long
+        unsafe {
+            let b = stream_at4::<RB>(self.b, j);
+            _mm256_add_pd(_mm256_sub_pd(stream_at4::<RA>(self.a, j), b), _mm256_sub_pd(stream_at4::<RC>(self.c, j), b))
+        }
+    }
+}
+
+/// The lane loops of the segmented forms over `terms` terms from the lanes' start values `v`
+/// (and `u`), then the remainder past the last whole segment; the sum of squares. Only the
+/// increments that enter a squared value are read (`terms - 1` of them).
+#[inline(always)]
+fn run_lanes<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, terms: usize, mut v: [f64; LANES], mut u: [f64; LANES], fast: bool) -> f64 {
+    let seg = segment_len(terms);
+    let readable = w.len().min(terms.saturating_sub(1));
     let mut sq = [0.0f64; LANES];
-    let done = if fast { lanes_fast::<DOUBLE>(w, seg, &mut v, &mut u, &mut sq) } else { 0 };
+    let done = if fast { lanes_fast::<DOUBLE, I>(w, seg, readable, &mut v, &mut u, &mut sq) } else { 0 };
+    let get = |j: usize| if j < readable { w.at(j) } else { 0.0 };
     for k in done..seg {
         for l in 0..LANES {
             let x = v[l];
             sq[l] += x * x;
             if DOUBLE {
                 v[l] = x + u[l];
-                u[l] += w[l * seg + k];
+                u[l] += get(l * seg + k);
             } else {
-                v[l] = x + w[l * seg + k];
+                v[l] = x + get(l * seg + k);
             }
         }
     }
     // the remainder continues from the end of the last lane
     let (mut x, mut y) = (v[LANES - 1], u[LANES - 1]);
     let mut tail = 0.0;
-    for &d in &w[LANES * seg..] {
+    for j in LANES * seg..terms {
         tail += x * x;
+        let d = get(j);
         if DOUBLE {
             x += y;
             y += d;
@@ -132,76 +243,95 @@ fn run_lanes<const DOUBLE: bool>(w: &[f64], seg: usize, mut v: [f64; LANES], mut
 }
 
 /// The lane loops of [`running_sum_sq`] (`DOUBLE = false`: `sq += d^2; d += w`) and
-/// [`running2_sum_sq`] (`DOUBLE = true`: `sq += d^2; d += u; u += w`) over the first
-/// `4 * (seg / 4)` steps, with AVX2 when the CPU has it: each lane reads its own segment, so
-/// four contiguous values of four segments are loaded and transposed in registers. The same
-/// additions and multiplications as the scalar loop, in the same order (no FMA), so both give
-/// identical results. Returns the number of steps done (0 without AVX2).
+/// [`running2_sum_sq`] (`DOUBLE = true`: `sq += d^2; d += u; u += w`) over the first steps of
+/// every lane (a multiple of four, as many as read only the first `readable` increments), with
+/// AVX2 when the CPU has it: each lane reads its own segment, so four contiguous increments of
+/// four segments are loaded (or formed) and transposed in registers. The same additions and
+/// multiplications as the scalar loop, in the same order (no FMA), so both give identical
+/// results. Returns the number of steps done (0 without AVX2).
 #[inline(always)]
-fn lanes_fast<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
+fn lanes_fast<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, seg: usize, readable: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            assert!(w.len() >= LANES * seg);
-            // SAFETY: AVX2 is present (checked above) and every load stays inside `w`: lane l
-            // reads w[l * seg + k .. l * seg + k + 4] with k + 4 <= seg.
-            return unsafe { lanes_avx2::<DOUBLE>(w, seg, d, u, sq) };
+        if std::arch::is_x86_feature_detected!("avx2") && seg > 0 {
+            // the last lane's step k reads up to (LANES - 1) seg + k + 3
+            let room = readable.min(w.len()).saturating_sub((LANES - 1) * seg).min(seg);
+            let steps = room - room % 4;
+            // SAFETY: AVX2 is present (checked above) and every read stays inside the readable
+            // increments: lane l reads l * seg + k .. l * seg + k + 4 with k + 4 <= steps <= room.
+            unsafe { lanes_avx2::<DOUBLE, I>(w, seg, steps, d, u, sq) };
+            return steps;
         }
     }
-    let _ = (w, seg, d, u, sq);
+    let _ = (w, seg, readable, d, u, sq);
     0
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn lanes_avx2<const DOUBLE: bool>(w: &[f64], seg: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
+unsafe fn lanes_avx2<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, seg: usize, steps: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) {
     use std::arch::x86_64::*;
-    const G: usize = LANES / 4;
-    let p = w.as_ptr();
-    let mut dv = [_mm256_setzero_pd(); G];
-    let mut uv = [_mm256_setzero_pd(); G];
-    let mut sv = [_mm256_setzero_pd(); G];
-    for g in 0..G {
-        dv[g] = _mm256_loadu_pd(d.as_ptr().add(4 * g));
-        uv[g] = _mm256_loadu_pd(u.as_ptr().add(4 * g));
-        sv[g] = _mm256_loadu_pd(sq.as_ptr().add(4 * g));
+    // SAFETY (all of the body): the pointers address the lanes' arrays, and the increments read
+    // are inside `w` (see `lanes_fast`)
+    unsafe {
+        let load = |a: &[f64; LANES], g: usize| _mm256_loadu_pd(a.as_ptr().add(4 * g));
+        // the four groups of four lanes in named variables (an array indexed in a loop the
+        // compiler does not unroll would keep them on the stack)
+        let (mut d0, mut d1, mut d2, mut d3) = (load(d, 0), load(d, 1), load(d, 2), load(d, 3));
+        let (mut u0, mut u1, mut u2, mut u3) = (load(u, 0), load(u, 1), load(u, 2), load(u, 3));
+        let (mut s0, mut s1, mut s2, mut s3) = (load(sq, 0), load(sq, 1), load(sq, 2), load(sq, 3));
+        let mut k = 0;
+        while k < steps {
+            group::<DOUBLE, I>(w, 0, seg, k, &mut d0, &mut u0, &mut s0);
+            group::<DOUBLE, I>(w, 1, seg, k, &mut d1, &mut u1, &mut s1);
+            group::<DOUBLE, I>(w, 2, seg, k, &mut d2, &mut u2, &mut s2);
+            group::<DOUBLE, I>(w, 3, seg, k, &mut d3, &mut u3, &mut s3);
+            k += 4;
+        }
+        for (g, (dv, (uv, sv))) in [d0, d1, d2, d3].into_iter().zip([u0, u1, u2, u3].into_iter().zip([s0, s1, s2, s3])).enumerate() {
+            _mm256_storeu_pd(d.as_mut_ptr().add(4 * g), dv);
+            _mm256_storeu_pd(u.as_mut_ptr().add(4 * g), uv);
+            _mm256_storeu_pd(sq.as_mut_ptr().add(4 * g), sv);
+        }
     }
-    let steps = seg - seg % 4;
-    let mut k = 0;
-    while k < steps {
-        for g in 0..G {
-            let r0 = _mm256_loadu_pd(p.add((4 * g) * seg + k));
-            let r1 = _mm256_loadu_pd(p.add((4 * g + 1) * seg + k));
-            let r2 = _mm256_loadu_pd(p.add((4 * g + 2) * seg + k));
-            let r3 = _mm256_loadu_pd(p.add((4 * g + 3) * seg + k));
-            let t0 = _mm256_unpacklo_pd(r0, r1);
-            let t1 = _mm256_unpackhi_pd(r0, r1);
-            let t2 = _mm256_unpacklo_pd(r2, r3);
-            let t3 = _mm256_unpackhi_pd(r2, r3);
-            let cols = [
-                _mm256_permute2f128_pd(t0, t2, 0x20),
-                _mm256_permute2f128_pd(t1, t3, 0x20),
-                _mm256_permute2f128_pd(t0, t2, 0x31),
-                _mm256_permute2f128_pd(t1, t3, 0x31),
-            ];
-            for c in cols {
-                sv[g] = _mm256_add_pd(sv[g], _mm256_mul_pd(dv[g], dv[g]));
-                if DOUBLE {
-                    dv[g] = _mm256_add_pd(dv[g], uv[g]);
-                    uv[g] = _mm256_add_pd(uv[g], c);
-                } else {
-                    dv[g] = _mm256_add_pd(dv[g], c);
-                }
+}
+
+/// Four steps (`k .. k + 4`) of the lanes `4 g .. 4 g + 4`: their increments loaded (or
+/// formed) as four rows of four, transposed into four columns, one per step.
+///
+/// # Safety
+/// AVX2, and the increments `l seg + k .. l seg + k + 4` of the four lanes are readable.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn group<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, g: usize, seg: usize, k: usize, dv: &mut std::arch::x86_64::__m256d, uv: &mut std::arch::x86_64::__m256d, sv: &mut std::arch::x86_64::__m256d) {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller's contract
+    unsafe {
+        let r0 = w.at4((4 * g) * seg + k);
+        let r1 = w.at4((4 * g + 1) * seg + k);
+        let r2 = w.at4((4 * g + 2) * seg + k);
+        let r3 = w.at4((4 * g + 3) * seg + k);
+        let t0 = _mm256_unpacklo_pd(r0, r1);
+        let t1 = _mm256_unpackhi_pd(r0, r1);
+        let t2 = _mm256_unpacklo_pd(r2, r3);
+        let t3 = _mm256_unpackhi_pd(r2, r3);
+        let cols = [
+            _mm256_permute2f128_pd(t0, t2, 0x20),
+            _mm256_permute2f128_pd(t1, t3, 0x20),
+            _mm256_permute2f128_pd(t0, t2, 0x31),
+            _mm256_permute2f128_pd(t1, t3, 0x31),
+        ];
+        for c in cols {
+            *sv = _mm256_add_pd(*sv, _mm256_mul_pd(*dv, *dv));
+            if DOUBLE {
+                *dv = _mm256_add_pd(*dv, *uv);
+                *uv = _mm256_add_pd(*uv, c);
+            } else {
+                *dv = _mm256_add_pd(*dv, c);
             }
         }
-        k += 4;
     }
-    for g in 0..G {
-        _mm256_storeu_pd(d.as_mut_ptr().add(4 * g), dv[g]);
-        _mm256_storeu_pd(u.as_mut_ptr().add(4 * g), uv[g]);
-        _mm256_storeu_pd(sq.as_mut_ptr().add(4 * g), sv[g]);
-    }
-    steps
 }
 
 #[cfg(test)]
@@ -223,25 +353,87 @@ mod tests {
         (s1.value(), s2.value())
     }
 
+    /// The running values at the segment starts of `terms` terms, exactly (double-double
+    /// prefix of the increments from `d0`).
+    fn exact_starts(d0: f64, w: &[f64], terms: usize) -> [f64; LANES] {
+        let seg = segment_len(terms);
+        let mut starts = [0.0; LANES];
+        let mut d = Dd { hi: d0, lo: 0.0 };
+        for k in 0..terms {
+            if k % seg == 0 && k / seg < LANES {
+                starts[k / seg] = d.value();
+            }
+            if k < w.len() {
+                d.add(w[k]);
+            }
+        }
+        starts
+    }
+
     #[test]
     fn exact_segment_starts_give_the_reference() {
         for len in [16usize, 17, 100, 1000, 4099, 8191] {
             let mut w = lcg_normal(len, 3 * len as u64);
             w[len / 2] = -1e5; // a jump that stays
             let d0 = 12.5;
-            // the running values at the segment starts, exactly (double-double prefix)
-            let seg = segment_len(len);
-            let mut starts = [0.0; LANES];
-            let mut d = Dd { hi: d0, lo: 0.0 };
-            for (k, &x) in w.iter().enumerate() {
-                if k % seg == 0 && k / seg < LANES {
-                    starts[k / seg] = d.value();
-                }
-                d.add(x);
-            }
-            let got = running_sum_sq_from_starts(starts, &w);
+            let got = running_sum_sq_streams(exact_starts(d0, &w, len), &w[..], len);
             let (want, _) = reference(d0, 0.0, &w);
             assert!((got - want).abs() <= 1e-12 * want, "len {len}: {got} vs {want}");
+        }
+    }
+
+    /// The increments of [`Three`] built into a buffer, element by element.
+    fn three_built(a: &[f64], b: &[f64], c: &[f64], rev: [bool; 3]) -> Vec<f64> {
+        let n = a.len();
+        let at = |s: &[f64], r: bool, j: usize| if r { s[n - 1 - j] } else { s[j] };
+        (0..n).map(|j| (at(a, rev[0], j) - at(b, rev[1], j)) + (at(c, rev[2], j) - at(b, rev[1], j))).collect()
+    }
+
+    /// The running sum over increments formed by [`Three`] with the directions `rev`, through
+    /// the AVX2 lanes (`fast`) or the scalar loop.
+    fn three_sum(starts: [f64; LANES], s: [&[f64]; 3], rev: [bool; 3], terms: usize, fast: bool) -> f64 {
+        fn go<const RA: bool, const RB: bool, const RC: bool>(starts: [f64; LANES], s: [&[f64]; 3], terms: usize, fast: bool) -> f64 {
+            run_lanes::<false, _>(&Three::<RA, RB, RC>::new(s[0], s[1], s[2]), terms, starts, [0.0; LANES], fast)
+        }
+        match rev {
+            [false, false, false] => go::<false, false, false>(starts, s, terms, fast),
+            [false, false, true] => go::<false, false, true>(starts, s, terms, fast),
+            [true, false, false] => go::<true, false, false>(starts, s, terms, fast),
+            [true, true, false] => go::<true, true, false>(starts, s, terms, fast),
+            _ => unreachable!("not a pattern the callers use"),
+        }
+    }
+
+    #[test]
+    fn formed_increments_equal_the_built_ones() {
+        // streams around a bias of 1e4 with a jump; every direction pattern the callers use;
+        // lengths with and without a remainder past the last whole segment (16 seg exactly is
+        // where the last lane's final increment would lie past the streams)
+        for terms in [16usize, 17, 64, 65, 100, 1024, 1031, 4096, 16384] {
+            let streams: Vec<Vec<f64>> = (0..3u64)
+                .map(|k| {
+                    let mut v = lcg_normal(terms - 1, 7 * terms as u64 + k);
+                    v.iter_mut().for_each(|x| *x += 1e4);
+                    if terms > 100 {
+                        v[terms / 3] += 1e6;
+                    }
+                    v
+                })
+                .collect();
+            let s = [&streams[0][..], &streams[1][..], &streams[2][..]];
+            for rev in [[false, false, false], [false, false, true], [true, false, false], [true, true, false]] {
+                let w = three_built(s[0], s[1], s[2], rev);
+                let starts = exact_starts(-3.25, &w, terms);
+                let built = running_sum_sq_streams(starts, &w[..], terms);
+                let formed = three_sum(starts, s, rev, terms, true);
+                let scalar = three_sum(starts, s, rev, terms, false);
+                assert_eq!(formed.to_bits(), built.to_bits(), "terms {terms}, {rev:?}: formed {formed} vs built {built}");
+                assert_eq!(scalar.to_bits(), built.to_bits(), "terms {terms}, {rev:?}: scalar {scalar} vs built {built}");
+                let mut full = w.clone();
+                full.push(0.0);
+                let (want, _) = reference(-3.25, 0.0, &full);
+                assert!((formed - want).abs() <= 1e-12 * want, "terms {terms}, {rev:?}: {formed} vs {want}");
+            }
         }
     }
 
