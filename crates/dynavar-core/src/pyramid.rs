@@ -16,11 +16,14 @@
 //! values, and the Allan levels go two at a time (`S_4m` straight from `S_m`). **Large
 //! factors** run a term along each block of 2^14 positions,
 //! `d2(i+1) = d2(i) + z_{i+2m} - 2 z_{i+m} + z_i` (the MVAR inner sum with one more running
-//! level), started at every block from exact block sums (and first moments, for the triangle
-//! sums) and carried as segmented running sums ([`crate::running`]), so no rounding crosses a
-//! block; the blocks run in chains that keep the input chunks several of them read in the
-//! core's cache (`TaskOrder`). TOTVAR's mirror-image terms at both ends run the same way
-//! ([`total_edges_all`]), their block sums taken from the same tile pass.
+//! level), carried as segmented running sums ([`crate::running`]) whose 16 lanes each start
+//! from an exact term (the Allan terms: from the prefix sums of fine blocks of 2^10 samples,
+//! so the lanes form their increments from the samples as they go; the Hadamard and modified
+//! terms: from the block's first term, exact block sums and first moments, and the lanes'
+//! segment sums), so no rounding crosses a lane; the blocks run in chains that keep the input
+//! chunks several of them read in the core's cache (`TaskOrder`). TOTVAR's mirror-image terms
+//! at both ends run the same way ([`total_edges_all`]), their fine block sums taken from the
+//! same tile pass.
 //!
 //! Block sums are local: a large value (an outlier, a step) only enters the terms that contain
 //! it, and the bias is removed before anything is summed. The results agree with the exact
@@ -30,7 +33,7 @@
 use crate::dd::{split, two_sum, Dd};
 use crate::estimator::Estimator;
 use crate::kernels::SumN;
-use crate::running::{running2_sum_sq, running_sum_sq};
+use crate::running::{running2_sum_sq, running_sum_sq, running_sum_sq_streams, Three, LANES};
 use rayon::prelude::*;
 
 const SMALL_LOG: u32 = 14;
@@ -69,23 +72,28 @@ fn positions(k: Kind, m_samples: usize, m: usize) -> usize {
     }
 }
 
-/// Per-tile results: one numerator per requested small level, the tile's block sum and first
-/// moment.
+/// Per-tile results: one numerator per requested small level, the tile's fine block sums and
+/// block first moments.
 struct TileOut {
     sums: Vec<f64>,
-    /// sums and first moments (about each block's start) of the tile's blocks
-    blocks: [Dd; BLOCKS],
+    /// sums of the tile's fine blocks ([`FINES`] of them)
+    fine: Vec<Dd>,
+    /// first moments (about each block's start) of the tile's blocks, for the modified kind
     moments: [Dd; BLOCKS],
-    /// sums of the first `head` samples of each block (see [`sums_ends`])
-    heads: [Dd; BLOCKS],
+    /// sums of the first `head` samples of each fine block (see [`sums_ends`])
+    heads: Vec<Dd>,
     /// whether the tile's own samples are all finite
     finite: bool,
 }
 
-/// Block of a tile (2^14 samples): the granularity of the exact block sums that start the
-/// running terms of the large factors and of the mirror-image terms.
+/// Block of a tile (2^14 samples): the task size of the running terms of the large factors and
+/// of the mirror-image terms.
 const BLOCKS: usize = 8;
 const BLOCK: usize = TILE / BLOCKS;
+/// Fine block (2^10 samples): the granularity of the exact block sums, so that every lane of a
+/// block's segmented running sum ([`crate::running`]) starts on it, from an exact term.
+const FINE: usize = BLOCK / LANES;
+const FINES: usize = TILE / FINE;
 
 /// Sum and first moment `sum_q q z_q` of a block, error-free up to the final double-double
 /// rounding: eight interleaved TwoSum chains; each product `q z_q` is split exactly (Dekker: `z`
@@ -103,28 +111,37 @@ fn block_stats(z: &[f64], want_moment: bool) -> (Dd, Dd) {
 fn block_stats_lanes<const MOMENT: bool>(z: &[f64]) -> (Dd, Dd) {
     const L: usize = 8;
     let (mut sh, mut sl, mut mh, mut ml) = ([0.0f64; L], [0.0f64; L], [0.0f64; L], [0.0f64; L]);
-    let full = z.len() - z.len() % L;
-    let mut add = |l: usize, q: usize, v: f64| {
-        let (s, e) = two_sum(sh[l], v);
-        sh[l] = s;
-        sl[l] += e;
-        if MOMENT {
-            let q = q as f64;
-            let (vh, vl) = split(v);
-            let (s, e) = two_sum(mh[l], q * vh);
-            mh[l] = s;
-            ml[l] += e + q * vl;
-        }
-    };
-    let mut i = 0;
-    while i < full {
+    // the lanes' sample indices, as floats (exact: far below 2^53)
+    let mut qv: [f64; L] = std::array::from_fn(|l| l as f64);
+    let chunks = z.chunks_exact(L);
+    let rest = chunks.remainder();
+    // straight-line lanes over whole chunks, so that the compiler keeps them in vector registers
+    for chunk in chunks {
         for l in 0..L {
-            add(l, i + l, z[i + l]);
+            let v = chunk[l];
+            let (s, e) = two_sum(sh[l], v);
+            sh[l] = s;
+            sl[l] += e;
+            if MOMENT {
+                let (vh, vl) = split(v);
+                let (s, e) = two_sum(mh[l], qv[l] * vh);
+                mh[l] = s;
+                ml[l] += e + qv[l] * vl;
+                qv[l] += L as f64;
+            }
         }
-        i += L;
     }
-    for (q, &v) in z.iter().enumerate().skip(full) {
-        add(0, q, v);
+    for (i, &v) in rest.iter().enumerate() {
+        let (s, e) = two_sum(sh[0], v);
+        sh[0] = s;
+        sl[0] += e;
+        if MOMENT {
+            let q = (z.len() - rest.len() + i) as f64;
+            let (vh, vl) = split(v);
+            let (s, e) = two_sum(mh[0], q * vh);
+            mh[0] = s;
+            ml[0] += e + q * vl;
+        }
     }
     let (mut block, mut moment) = (Dd::ZERO, Dd::ZERO);
     for l in 0..L {
@@ -164,23 +181,29 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
     let own = TILE.min(m_samples - a);
     // NaN and inf propagate through the subtraction; the caller falls back when any is found
     let finite = s[..own].iter().fold(true, |ok, v| ok & v.is_finite());
-    let mut blocks = [Dd::ZERO; BLOCKS];
+    let mut fine = vec![Dd::ZERO; FINES];
     let mut moments = [Dd::ZERO; BLOCKS];
-    let mut heads = [Dd::ZERO; BLOCKS];
-    for qi in 0..BLOCKS {
-        let lo = (qi * BLOCK).min(own);
-        let hi = ((qi + 1) * BLOCK).min(own);
-        if head > 0 && !want_moment {
+    let mut heads = vec![Dd::ZERO; if head > 0 { FINES } else { 0 }];
+    for qi in 0..FINES {
+        let lo = (qi * FINE).min(own);
+        let hi = ((qi + 1) * FINE).min(own);
+        if head > 0 {
             let mid = (lo + head).min(hi);
             let first = block_stats(&s[lo..mid], false).0;
             let mut b = block_stats(&s[mid..hi], false).0;
             b.add_dd(first);
             heads[qi] = first;
-            blocks[qi] = b;
+            fine[qi] = b;
         } else {
             let (b, mo) = block_stats(&s[lo..hi], want_moment);
-            blocks[qi] = b;
-            moments[qi] = mo;
+            fine[qi] = b;
+            if want_moment {
+                // the block's moment about its start: each fine block's moment and its sum
+                // times its offset in the block (an integer below 2^14)
+                let block = &mut moments[qi / LANES];
+                block.add_dd(mo);
+                block.add_scaled(b, ((qi % LANES) * FINE) as f64);
+            }
         }
     }
     let mut sums = vec![0.0; small.len()];
@@ -247,7 +270,7 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
         }
         j += 1;
     }
-    TileOut { sums, blocks, moments, heads, finite }
+    TileOut { sums, fine, moments, heads, finite }
 }
 
 /// Two Allan levels in one pass, in place: from `b = S_m`, the squared terms
@@ -370,15 +393,29 @@ fn level<const KIND: u8>(b: &mut [f64], m: usize, cnt: usize, upto: usize) -> f6
     let term_at = |b: &[f64], q: usize| term(b[q], b[q + m], if KIND == 1 { b[q + 2 * m] } else { 0.0 });
     let next_at = |b: &[f64], q: usize| next(b[q], b[q + m], if KIND == 2 { b[q + 2 * m] } else { 0.0 });
     let mut tail = 0.0;
-    for q in q..cnt {
+    while q < both {
         let d = term_at(b, q);
         tail += d * d;
-        if q < upto {
-            b[q] = next_at(b, q);
-        }
+        b[q] = next_at(b, q);
+        q += 1;
     }
-    let mut q = q.max(cnt);
-    // updates only (past the last term)
+    // terms only (past the last update: the top level has none)
+    while q + W <= cnt {
+        let x0: [f64; W] = block(b, q);
+        let x1: [f64; W] = block(b, q + m);
+        let x2: [f64; W] = if KIND == 1 { block(b, q + 2 * m) } else { x1 };
+        for l in 0..W {
+            let d = term(x0[l], x1[l], x2[l]);
+            acc[l] += d * d;
+        }
+        q += W;
+    }
+    while q < cnt {
+        let d = term_at(b, q);
+        tail += d * d;
+        q += 1;
+    }
+    // updates only (past the last term); here q = max(cnt, both) = cnt
     while q + W <= upto {
         let x0: [f64; W] = block(b, q);
         let x1: [f64; W] = block(b, q + m);
@@ -438,12 +475,15 @@ fn large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, 
 
 wide_fn!(large_block = large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
 
-/// Numerators at the large factors `ms` (multiples of BLOCK): each block of term positions is
-/// started from the exact block sums and then runs along the record ([`running_sum_sq`]), the
-/// blocks in the task order `order`.
-fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: TaskOrder) -> Vec<f64> {
+/// Numerators at the large factors `ms` (multiples of BLOCK) from the prefix sums `fp` of the
+/// fine blocks and `pf` of the blocks' first moments: each block of term positions runs along
+/// the record from exact terms ([`running_sum_sq_streams`] for the Allan terms of a whole
+/// block, every lane started from its exact term; else [`running_sum_sq`] from the block's first
+/// term), the blocks in the task order `order`.
+fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: TaskOrder) -> Vec<f64> {
     let m_samples = y.len();
-    let s_at = |a: usize, m: usize| pd[(a + m) / BLOCK].sub(pd[a / BLOCK]); // S_m(a), a a multiple of BLOCK
+    let pd = |b: usize| fp[b * LANES]; // prefix sum at block b
+    let s_at = |a: usize, m: usize| fp[(a + m) / FINE].sub(fp[a / FINE]); // S_m(a), a a multiple of FINE
     // triangle sum T_m(a) from block sums D_b and first moments F_b (weights affine per block)
     let t_at = |a: usize, m: usize| -> Dd {
         let blocks = m / BLOCK;
@@ -451,7 +491,7 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: T
         let mut acc = Dd::ZERO;
         for q in 0..2 * blocks {
             let o = (q * BLOCK) as f64;
-            let d = pd[b0 + q + 1].sub(pd[b0 + q]);
+            let d = pd(b0 + q + 1).sub(pd(b0 + q));
             let f = pf[b0 + q + 1].sub(pf[b0 + q]);
             let (c, sign) = if q < blocks { (o + 1.0, 1.0) } else { (2.0 * m as f64 - 1.0 - o, -1.0) };
             acc.add_scaled(d, c); // c is an integer below 2^27
@@ -491,6 +531,16 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], pd: &[Dd], pf: &[Dd], order: T
         let (fi, bi) = tasks[t];
         let (m, a) = (ms[fi], bi * BLOCK);
         let cnt = (positions(k, m_samples, m) - a).min(BLOCK);
+        if k == Kind::Allan && cnt == BLOCK {
+            // term d(i) = S_m(i + m) - S_m(i), increments z_{i+2m} - 2 z_{i+m} + z_i; the lanes
+            // start on the fine grid
+            let starts = std::array::from_fn(|l| {
+                let i = a + l * FINE;
+                s_at(i + m, m).sub(s_at(i, m)).value()
+            });
+            let (z0, z1, z2) = (&y[a..a + cnt - 1], &y[a + m..a + m + cnt - 1], &y[a + 2 * m..a + 2 * m + cnt - 1]);
+            return running_sum_sq_streams(starts, &Three::<false, false, false>::new(z2, z1, z0), cnt);
+        }
         let (d0, v0) = match k {
             Kind::Allan => (s_at(a + m, m).sub(s_at(a, m)), Dd::ZERO),
             Kind::Hadamard => (d3_at(a, m), Dd::ZERO),
@@ -545,16 +595,16 @@ pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Option<Vec<Su
     sums_ends(y, mean, est, ms, false).map(|r| r.0)
 }
 
-/// Block prefix sums from each end of the record: `left[b] = C(b BLOCK)` with `C(k)` the sum of
-/// the first k samples (mean removed), `right[b]` the same for the last samples.
+/// Fine block prefix sums from each end of the record: `left[b] = C(b FINE)` with `C(k)` the sum
+/// of the first k samples (mean removed), `right[b]` the same for the last samples.
 pub struct Ends {
     left: Vec<Dd>,
     right: Vec<Dd>,
 }
 
-/// [`sums`], and with `want_ends` the block prefix sums from both ends (for TOTVAR's reflected
-/// terms), taken from the same pass: each block also sums its first `M mod BLOCK` samples, which
-/// puts block boundaries counted from the right end on the same grid. `mean` is the constant
+/// [`sums`], and with `want_ends` the fine block prefix sums from both ends (for TOTVAR's
+/// reflected terms), taken from the same pass: each fine block also sums its first `M mod FINE`
+/// samples, which puts fine block boundaries counted from the right end on the same grid. `mean` is the constant
 /// removed from every sample (any value near the data will do: the statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
 pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
@@ -574,7 +624,7 @@ fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: b
     let top = small.last().map(|s| s.0).unwrap_or(0);
     let n_tiles = m_samples.div_ceil(TILE);
     let want_moment = k == Kind::Modified && ms.iter().any(|&m| m > 1 << SMALL_LOG);
-    let head = if want_ends && !want_moment { m_samples % BLOCK } else { 0 };
+    let head = if want_ends && !want_moment { m_samples % FINE } else { 0 };
     // once a tile has met a NaN or an inf the remaining tiles are skipped
     let bad = std::sync::atomic::AtomicBool::new(false);
     let outs: Vec<Option<TileOut>> = (0..n_tiles)
@@ -606,39 +656,42 @@ fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: b
         let m = ms[idx];
         result[idx] = SumN { sum: acc.value(), n: positions(k, m_samples, m) as u64 };
     }
-    // prefix sums of the tiles' block sums and first moments for the large factors
-    let mut pd = vec![Dd::ZERO];
+    // prefix sums of the tiles' fine block sums and block first moments for the large factors
+    let mut fp = Vec::with_capacity(outs.len() * FINES + 1);
+    fp.push(Dd::ZERO);
     let mut pf = vec![Dd::ZERO];
     for o in &outs {
-        for qi in 0..BLOCKS {
-            let mut d = *pd.last().expect("non-empty");
-            d.add_dd(o.blocks[qi]);
-            pd.push(d);
+        for &b in &o.fine {
+            let mut d = *fp.last().expect("non-empty");
+            d.add_dd(b);
+            fp.push(d);
+        }
+        for &mo in &o.moments {
             let mut f = *pf.last().expect("non-empty");
-            f.add_dd(o.moments[qi]);
+            f.add_dd(mo);
             pf.push(f);
         }
     }
     let large: Vec<(usize, usize)> = ms.iter().copied().enumerate().filter(|&(_, m)| m > 1 << SMALL_LOG).collect();
     let large_ms: Vec<usize> = large.iter().map(|&(_, m)| m).collect();
-    for (&(idx, m), s) in large.iter().zip(large_levels(y, k, &large_ms, &pd, &pf, order)) {
+    for (&(idx, m), s) in large.iter().zip(large_levels(y, k, &large_ms, &fp, &pf, order)) {
         result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
     let ends = (want_ends && !want_moment).then(|| {
-        // C from the right at k BLOCK is C(M) - C(M - k BLOCK), and M - k BLOCK = (J - k) BLOCK + (M mod BLOCK)
-        let heads: Vec<Dd> = outs.iter().flat_map(|o| o.heads).collect();
-        let j = m_samples / BLOCK;
+        // C from the right at k FINE is C(M) - C(M - k FINE), and M - k FINE = (J - k) FINE + (M mod FINE)
+        let heads: Vec<Dd> = outs.iter().flat_map(|o| o.heads.iter().copied()).collect();
+        let j = m_samples / FINE;
         let at = |b: usize| {
-            let mut c = pd[b];
-            if m_samples % BLOCK > 0 {
+            let mut c = fp[b];
+            if m_samples % FINE > 0 {
                 c.add_dd(heads[b]);
             }
             c
         };
         let total = at(j);
         let right = (0..=j).map(|b| total.sub(at(j - b))).collect();
-        pd.truncate(j + 1);
-        Ends { left: pd, right }
+        fp.truncate(j + 1);
+        Ends { left: fp, right }
     });
     Some((result, ends))
 }
@@ -648,18 +701,19 @@ pub fn total_edges(y: &[f64], mean: f64, m: usize) -> SumN {
     total_edges_all(y, mean, &[m], None)[0]
 }
 
-/// Block prefix sums `P[b] = C(b BLOCK)` of one end of the record (`C` counted from that end),
-/// far enough for factors up to `max_m` (terms reach `C(2m - 1)`).
+/// Fine block prefix sums `P[b] = C(b FINE)` of one end of the record (`C` counted from that
+/// end), far enough for factors up to `max_m` (terms reach `C(2m - 1)`).
 fn end_prefix(y: &[f64], mean: f64, left: bool, max_m: usize) -> Vec<Dd> {
     let n = y.len();
     let span = (2 * max_m).min(n);
-    let nb = span / BLOCK;
+    let nb = span / FINE;
     let sums: Vec<Dd> = (0..nb)
         .into_par_iter()
+        .with_min_len(64)
         .map_init(
-            || vec![0.0f64; BLOCK],
+            || vec![0.0f64; FINE],
             |buf, b| {
-                let src = if left { &y[b * BLOCK..(b + 1) * BLOCK] } else { &y[n - (b + 1) * BLOCK..n - b * BLOCK] };
+                let src = if left { &y[b * FINE..(b + 1) * FINE] } else { &y[n - (b + 1) * FINE..n - b * FINE] };
                 for (d, v) in buf.iter_mut().zip(src) {
                     *d = v - mean;
                 }
@@ -703,11 +757,28 @@ fn edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: D
 
 wide_fn!(edge_block = edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64);
 
+/// A whole block of reflected terms at one end, positions `i0 .. i0 + BLOCK` (`i0` a multiple of
+/// BLOCK, `i0 + BLOCK <= m`), each lane started from its exact term `starts[l]` (position
+/// `i0 + l FINE`), the increments of [`edge_block_body`] formed where the lanes read them.
+fn edge_lanes(y: &[f64], left: bool, m: usize, i0: usize, starts: [f64; LANES]) -> f64 {
+    let n = y.len();
+    let r = BLOCK - 1; // increments used
+    if left {
+        let inc = Three::<false, false, true>::new(&y[i0 + m..i0 + m + r], &y[i0..i0 + r], &y[m - i0 - r..m - i0]);
+        running_sum_sq_streams(starts, &inc, BLOCK)
+    } else {
+        let inc = Three::<true, true, false>::new(&y[n - i0 - m - r..n - i0 - m], &y[n - i0 - r..n - i0], &y[n - m + i0..n - m + i0 + r]);
+        running_sum_sq_streams(starts, &inc, BLOCK)
+    }
+}
+
 /// The reflected parts of TOTVAR at the factors `ms` (both ends, ALGORITHMS.md section 2), with
 /// their term counts `2(m-1)`. With `C(k) = z_0 + ... + z_{k-1}` counted from one end, the term
 /// centred on point i (1 <= i <= m-1) is `C(i+m) - 2 C(i) - C(m-i)`. The terms run in blocks of
-/// BLOCK positions, in parallel; each block starts from exact block sums (or, for m < BLOCK, from
-/// direct double-double sums).
+/// BLOCK positions, in parallel; each block starts from exact fine block sums (or, for
+/// m < BLOCK, from direct double-double sums). When m is a multiple of FINE (and at least BLOCK)
+/// the blocks start at 0 (the term at 0 is exactly zero) and every lane of a whole block starts
+/// from its exact term ([`edge_lanes`]).
 pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -> Vec<SumN> {
     let n = y.len();
     let ok = |m: usize| m >= 2 && 2 * m <= n;
@@ -717,8 +788,9 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         None => [end_prefix(y, mean, true, max_m), end_prefix(y, mean, false, max_m)],
     };
     let z = |left: bool, r: usize| if left { y[r] - mean } else { y[n - 1 - r] - mean };
-    // C(k) exactly: from the block prefix when k is a multiple of BLOCK, from a running prefix of
-    // the first 2 BLOCK samples of each end (the small factors), else directly
+    // C(k) exactly: from the fine prefix when k is a multiple of FINE, from a running prefix of
+    // the first 2 BLOCK samples of each end (the small factors), else from the fine prefix and
+    // the samples since
     let head_len = (2 * BLOCK).min(n);
     let heads: [Vec<Dd>; 2] = [true, false].map(|left| {
         let mut p = Vec::with_capacity(head_len + 1);
@@ -731,14 +803,14 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         p
     });
     let c_at = |left: bool, k: usize| -> Dd {
-        if k % BLOCK == 0 {
-            return prefix[usize::from(!left)][k / BLOCK];
+        if k % FINE == 0 {
+            return prefix[usize::from(!left)][k / FINE];
         }
         if k <= head_len {
             return heads[usize::from(!left)][k];
         }
-        let mut acc = prefix[usize::from(!left)][k / BLOCK];
-        for r in (k / BLOCK) * BLOCK..k {
+        let mut acc = prefix[usize::from(!left)][k / FINE];
+        for r in (k / FINE) * FINE..k {
             acc.add(z(left, r));
         }
         acc
@@ -752,7 +824,7 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
         }
         for left in [true, false] {
             let start = tasks.len();
-            let mut i0 = 1;
+            let mut i0 = if m % FINE == 0 && m >= BLOCK { 0 } else { 1 };
             while i0 < m {
                 let i1 = ((i0 / BLOCK + 1) * BLOCK).min(m);
                 tasks.push((mi, left, i0, i1 - i0));
@@ -782,9 +854,14 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
     let parts = run_jobs(tasks.len(), &jobs, |t, w| {
         let (mi, left, i0, len) = tasks[t];
         let m = ms[mi];
-        let c = c_at(left, i0);
-        let d0 = c_at(left, i0 + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i0));
-        edge_block(y, left, m, i0, len, d0, w)
+        let term = |i: usize| {
+            let c = c_at(left, i);
+            c_at(left, i + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i))
+        };
+        if len == BLOCK && m % FINE == 0 {
+            return edge_lanes(y, left, m, i0, std::array::from_fn(|l| term(i0 + l * FINE).value()));
+        }
+        edge_block(y, left, m, i0, len, term(i0), w)
     });
     let mut acc = vec![Dd::ZERO; ms.len()];
     for (&(mi, ..), p) in tasks.iter().zip(parts) {

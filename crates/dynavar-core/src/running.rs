@@ -3,16 +3,19 @@
 //!
 //! Every sliding estimator term here has this shape: an Allan term at a large factor moves by a
 //! third difference of the rates per position, a TOTVAR mirror term by a difference of three
-//! rates. The block is cut into 16 segments whose start values come from `d0` and the segment
-//! sums in double-double; the segments then run side by side (16 independent chains, AVX2 with
-//! a 4x4 in-register transpose where the CPU has it). Inside a segment the running value is a
-//! plain f64, so its rounding (near 1e-13 relative for blocks of 2^14) ends with the segment and
-//! never crosses a block: callers start each block from exact sums.
+//! rates. The block is cut into 16 segments whose start values come either from `d0` and the
+//! segment sums in double-double ([`running_sum_sq`]) or, exactly, from the caller
+//! ([`running_sum_sq_streams`], which can also form the increments from the samples where the
+//! lanes read them, [`Three`], so no buffer of increments is written and read back); the
+//! segments then run side by side (16 independent chains, AVX2 with a 4x4 in-register
+//! transpose where the CPU has it). Inside a segment the running value is a plain f64, so its
+//! rounding (near 1e-13 relative for blocks of 2^14) ends with the segment and never crosses a
+//! block: callers start each block (or each lane) from exact sums.
 
 use crate::dd::Dd;
 
 /// Lanes of the segmented running sums.
-const LANES: usize = 16;
+pub(crate) const LANES: usize = 16;
 
 /// `sum_{k < w.len()} d(k)^2` with `d(k) = d0 + w[0] + ... + w[k-1]` (the last increment is not
 /// used). The block is cut into [`LANES`] segments whose start values come from `d0` and the
