@@ -1,6 +1,6 @@
 //! Timing of the dynamic engine's pieces (profiling aid): best of 5 runs each.
 //! `dyntiming davar` stops after the DAVAR case.
-use dynavar_core::dynamic::evaluate;
+use dynavar_core::dynamic::{evaluate, evaluate_data};
 use dynavar_core::schedule::{adaptive, fixed, Adaptive};
 use dynavar_core::{DataType, Estimator, Series};
 
@@ -14,6 +14,8 @@ fn main() {
     let sch = best("fixed schedule + kurtosis", || fixed(&y, 0, 10_000, 10).unwrap());
     let ms: Vec<usize> = (0..12).map(|k| 1usize << k).collect();
     best("davar evaluate", || evaluate(&series, Estimator::Oadev, &ms, &sch.windows, &|_, _| true).unwrap());
+    // what the Python call runs: points made tile by tile from the rates, no series
+    best("davar from the data", || evaluate_data(&y, 1.0, DataType::Rate, Estimator::Oadev, &ms, &sch.windows, &|_, _| true).unwrap());
     if std::env::args().nth(1).as_deref() == Some("davar") {
         return;
     }

@@ -177,7 +177,7 @@ fn build_prefix(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, third: bool
 }
 
 /// Terms per block of the gap-free path (block sums accumulated in double-double).
-const G: usize = 32;
+const G: usize = 128;
 /// Terms per sub-block (partial blocks are made of whole sub-blocks and at most three terms).
 const S: usize = 4;
 /// Term positions per tile of the gap-free path (a multiple of [`G`]).
@@ -286,7 +286,7 @@ fn sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [
             run += q[k];
             fr[k] = run;
         }
-        *bs = ((q[0] + q[1]) + (q[2] + q[3])) + ((q[4] + q[5]) + (q[6] + q[7]));
+        *bs = pairwise(&q);
     }
     let whole = t.len() / G;
     let mut run = 0.0;
@@ -294,6 +294,12 @@ fn sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [
         run += sub(q);
         *up = run;
     }
+}
+
+/// Sum of a multiple of eight values: eight at a time as a balanced tree, those sums in order.
+#[inline(always)]
+fn pairwise(v: &[f64]) -> f64 {
+    v.chunks_exact(8).fold(0.0, |s, c| s + (((c[0] + c[1]) + (c[2] + c[3])) + ((c[4] + c[5]) + (c[6] + c[7]))))
 }
 
 wide_fn!(sub_blocks = sub_blocks_body(t: &[f64], upto: &mut [f64], from: &mut [f64], blocks: &mut [f64]) -> ());
@@ -933,13 +939,13 @@ mod tests {
         y[TILE + 5] += 1e7;
         let mut w = Vec::new();
         for start in (TILE - 70..TILE + 70).step_by(7) {
-            for len in [5usize, 33, 64, 65, 100, 700, 2500, 9000] {
+            for len in [5usize, 33, 64, 65, 100, G - 1, G + 1, 2 * G + 3, 700, 2500, 9000] {
                 w.push(Window { start, len });
             }
         }
         w.push(Window { start: 100, len: 3 * TILE });
         w.push(Window { start: 101, len: 40 });
-        let ms = [1usize, 2, 3, 16, 31, 32, 33, 100, 1000, 4000];
+        let ms = [1usize, 2, 3, 16, 31, 32, 33, 100, G - 1, G, G + 1, 1000, 4000];
         for dt in [DataType::Rate, DataType::Angle] {
             let s = Series::new(&y, 1.0, dt).unwrap();
             for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Tdev, Estimator::Totdev] {
