@@ -181,7 +181,7 @@ const G: usize = 128;
 /// Terms per sub-block (partial blocks are made of whole sub-blocks and at most three terms).
 const S: usize = 4;
 /// Term positions per tile of the gap-free path (a multiple of [`G`]).
-const TILE: usize = 1 << 13;
+const TILE: usize = 1 << 14;
 
 /// A pointer for disjoint access from parallel tasks.
 #[derive(Clone, Copy)]
