@@ -506,12 +506,12 @@ pub(crate) struct Record<'a> {
 /// every window, without a prefix array over every position.
 ///
 /// 1. In parallel tiles of [`TILE`] term positions, every tau's terms are made from the tile's
-///    points (plus a halo before the tile, where the windows whose points end in the tile have
-///    their last terms) and summed in plain f64 per sub-block of [`S`] and block of [`G`].
+///    points (plus a halo of two blocks before the tile, where the short windows that end in it
+///    begin) and summed in plain f64 per sub-block of [`S`] and block of [`G`].
 ///    Each window that starts in the tile gets its partial first block ("head": from its first
-///    term to the block's end) at every tau, each window whose points end in the tile its
-///    partial last block ("tail"), both from sub-block sums and at most three terms; a window
-///    too short to hold a whole block gets its whole sum there. Heads and tails are parked in
+///    term to the block's end) at every tau, each window whose last term at that tau lies in
+///    the tile its partial last block ("tail"), both from sub-block sums and at most three
+///    terms; a window too short to hold a whole block gets its whole sum there. Heads and tails are parked in
 ///    the output rows (`devs`, and `ns` as bits), which step 3 overwrites.
 /// 2. Per tau, the block sums are accumulated in double-double (hi the rounded running sum,
 ///    lo its exact rounding errors).
@@ -575,7 +575,7 @@ fn surface_gap_free(
     {
         let block_out = Shared::new(&mut acc_hi);
         let pool = PerThread::new(TileWork::default);
-        let (max_shift, max_reach) = (shift.iter().copied().max().unwrap_or(0), reach.iter().copied().max().unwrap_or(0));
+        let max_reach = reach.iter().copied().max().unwrap_or(0);
         let tile = |c: usize| {
             let (c0, c1) = (c * TILE, (c + 1) * TILE);
             let mut guard = pool.get();
@@ -585,7 +585,7 @@ fn surface_gap_free(
             let (x, pbase) = match src {
                 PointSource::Series(x) => (*x, 0),
                 _ => {
-                    let from = c0.saturating_sub(max_shift + 2 * G) / G * G;
+                    let from = c0.saturating_sub(2 * G) / G * G;
                     let to = rec.npts.min(c1 + max_reach);
                     if from >= to {
                         return;
@@ -596,8 +596,8 @@ fn surface_gap_free(
             };
             for (ti, &m) in ms.iter().enumerate() {
                 let hi = c1.min(n_terms[ti]);
-                // two blocks more than the tails need: a short window's whole range
-                tt.lo = c0.saturating_sub(shift[ti] + 2 * G) / G * G;
+                // two blocks before the tile: a short window's whole range
+                tt.lo = c0.saturating_sub(2 * G) / G * G;
                 if tt.lo >= hi {
                     continue;
                 }
@@ -629,9 +629,9 @@ fn surface_gap_free(
                         }
                     }
                 });
-                // tails (or whole sums of short windows) of the windows whose points end in
-                // the tile: their last terms lie in the tile or its halo
-                by_end.each(ne, end_key, c0, c1, |e| {
+                // tails (or whole sums of short windows) of the windows whose last term at this
+                // tau lies in the tile: points end = last term + shift
+                by_end.each(ne, end_key, c0 + shift[ti], c1 + shift[ti], |e| {
                     if let Some((a, b, blocked)) = range(span(e), ti) {
                         let v = if !blocked {
                             tt.sum(a, b)
