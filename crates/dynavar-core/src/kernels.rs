@@ -389,7 +389,7 @@ fn reflected_running_body(h: &[f64], l: &[f64], z: &[f64], off: usize, n: usize,
         (((x2h - h[r]) - 2.0 * h[j]) + h[p]) + (((x2l - l[r]) - 2.0 * l[j]) + l[p])
     };
     let last = k - 1;
-    let seg = crate::running::segment_len(k);
+    let seg = crate::running::lane_stride(k);
     // left end: w_j = z[off+m+1+j] - 2 z[off+1+j] + z[off+m-2-j], j < k - 1, formed as
     // (a - b) + (c - b) where the lanes read them (`Three`); each lane starts from its exact
     // term (left term i = j + 1: 2 x_0 - x_{m-i} - 2 x_i + x_{m+i})

@@ -33,7 +33,7 @@
 use crate::dd::{split, two_sum, Dd};
 use crate::estimator::Estimator;
 use crate::kernels::SumN;
-use crate::running::{running2_sum_sq, running_sum_sq, running_sum_sq_streams, Three, LANES};
+use crate::running::{lane_stride, running2_sum_sq, running_sum_sq, running_sum_sq_streams, Increments, Three, LANES};
 use rayon::prelude::*;
 
 const SMALL_LOG: u32 = 14;
@@ -532,14 +532,11 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: T
         let (m, a) = (ms[fi], bi * BLOCK);
         let cnt = (positions(k, m_samples, m) - a).min(BLOCK);
         if k == Kind::Allan && cnt == BLOCK {
-            // term d(i) = S_m(i + m) - S_m(i), increments z_{i+2m} - 2 z_{i+m} + z_i; the lanes
-            // start on the fine grid
-            let starts = std::array::from_fn(|l| {
-                let i = a + l * FINE;
-                s_at(i + m, m).sub(s_at(i, m)).value()
-            });
+            // term d(i) = S_m(i + m) - S_m(i), increments z_{i+2m} - 2 z_{i+m} + z_i
             let (z0, z1, z2) = (&y[a..a + cnt - 1], &y[a + m..a + m + cnt - 1], &y[a + 2 * m..a + 2 * m + cnt - 1]);
-            return running_sum_sq_streams(starts, &Three::<false, false, false>::new(z2, z1, z0), cnt);
+            let inc = Three::<false, false, false>::new(z2, z1, z0);
+            let starts = lane_starts(|i| s_at(a + i + m, m).sub(s_at(a + i, m)), &inc);
+            return running_sum_sq_streams(starts, &inc, cnt);
         }
         let (d0, v0) = match k {
             Kind::Allan => (s_at(a + m, m).sub(s_at(a, m)), Dd::ZERO),
@@ -758,18 +755,42 @@ fn edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: D
 wide_fn!(edge_block = edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64);
 
 /// A whole block of reflected terms at one end, positions `i0 .. i0 + BLOCK` (`i0` a multiple of
-/// BLOCK, `i0 + BLOCK <= m`), each lane started from its exact term `starts[l]` (position
-/// `i0 + l FINE`), the increments of [`edge_block_body`] formed where the lanes read them.
-fn edge_lanes(y: &[f64], left: bool, m: usize, i0: usize, starts: [f64; LANES]) -> f64 {
+/// BLOCK, `i0 + BLOCK <= m`), the lanes started from the exact terms `term(i)` on the fine grid
+/// ([`lane_starts`]), the increments of [`edge_block_body`] formed where the lanes read them.
+fn edge_lanes(y: &[f64], left: bool, m: usize, i0: usize, term: impl Fn(usize) -> Dd) -> f64 {
     let n = y.len();
     let r = BLOCK - 1; // increments used
     if left {
         let inc = Three::<false, false, true>::new(&y[i0 + m..i0 + m + r], &y[i0..i0 + r], &y[m - i0 - r..m - i0]);
-        running_sum_sq_streams(starts, &inc, BLOCK)
+        running_sum_sq_streams(lane_starts(|i| term(i0 + i), &inc), &inc, BLOCK)
     } else {
         let inc = Three::<true, true, false>::new(&y[n - i0 - m - r..n - i0 - m], &y[n - i0 - r..n - i0], &y[n - m + i0..n - m + i0 + r]);
-        running_sum_sq_streams(starts, &inc, BLOCK)
+        running_sum_sq_streams(lane_starts(|i| term(i0 + i), &inc), &inc, BLOCK)
     }
+}
+
+/// The lanes' start values for a whole block of terms (BLOCK of them, increments `inc`):
+/// lane `l` starts at `l lane_stride(BLOCK)`, just before the fine grid point `l FINE` where
+/// `on_grid(l FINE)` gives the exact term; the `l (FINE - lane_stride(BLOCK))` increments
+/// between (at most 120) are summed in four plain lanes (as the running lanes themselves add
+/// increments in plain f64) and taken off in double-double.
+fn lane_starts<I: Increments + ?Sized>(on_grid: impl Fn(usize) -> Dd, inc: &I) -> [f64; LANES] {
+    let seg = lane_stride(BLOCK);
+    std::array::from_fn(|l| {
+        let (mut acc, mut j) = ([0.0f64; 4], l * seg);
+        while j + 4 <= l * FINE {
+            for (q, a) in acc.iter_mut().enumerate() {
+                *a += inc.at(j + q);
+            }
+            j += 4;
+        }
+        for j in j..l * FINE {
+            acc[0] += inc.at(j);
+        }
+        let mut d = on_grid(l * FINE);
+        d.add(-((acc[0] + acc[1]) + (acc[2] + acc[3])));
+        d.value()
+    })
 }
 
 /// The reflected parts of TOTVAR at the factors `ms` (both ends, ALGORITHMS.md section 2), with
@@ -859,7 +880,7 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
             c_at(left, i + m).sub(Dd { hi: 2.0 * c.hi, lo: 2.0 * c.lo }).sub(c_at(left, m - i))
         };
         if len == BLOCK && m % FINE == 0 {
-            return edge_lanes(y, left, m, i0, std::array::from_fn(|l| term(i0 + l * FINE).value()));
+            return edge_lanes(y, left, m, i0, term);
         }
         edge_block(y, left, m, i0, len, term(i0), w)
     });

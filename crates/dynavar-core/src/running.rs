@@ -80,11 +80,11 @@ fn segmented<const DOUBLE: bool>(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
             vv.add(tw);
         }
     }
-    run_lanes::<DOUBLE, [f64]>(w, w.len(), v, u, fast)
+    run_lanes::<DOUBLE, [f64]>(w, w.len(), seg, v, u, fast)
 }
 
 /// `sum_{k < terms} d(k)^2` with `d(k) = d(0) + w[0] + ... + w[k-1]`, given the exact values
-/// at the segment starts, `starts[l] = d(l * (terms / LANES))` (the caller forms them directly,
+/// at the segment starts, `starts[l] = d(l * lane_stride(terms))` (the caller forms them directly,
 /// so no pass over the increments for segment sums is needed and no rounding carries from one
 /// segment to the next). The increments come from `inc`, a slice or values formed where the
 /// lanes read them ([`Three`]: no buffer of increments is written and read back); `inc.len()` is
@@ -93,12 +93,22 @@ fn segmented<const DOUBLE: bool>(u0: Dd, v0: Dd, w: &[f64], fast: bool) -> f64 {
 /// the same increments. Needs `terms >= LANES`.
 #[inline(always)]
 pub(crate) fn running_sum_sq_streams<I: Increments + ?Sized>(starts: [f64; LANES], inc: &I, terms: usize) -> f64 {
-    run_lanes::<false, I>(inc, terms, starts, [0.0; LANES], true)
+    run_lanes::<false, I>(inc, terms, lane_stride(terms), starts, [0.0; LANES], true)
 }
 
-/// Segment length of [`running_sum_sq_streams`] for `len` terms.
-pub(crate) fn segment_len(len: usize) -> usize {
-    len / LANES
+/// Segment length of [`running_sum_sq_streams`] for `terms` terms: about `terms / LANES`, but
+/// from 128 on a multiple of 8 whose eighth is odd (1016 for 2^14 terms, not 1024), so that the
+/// lanes' reads at one step fall in 16 different cache sets. With a stride of a multiple of 4 KiB
+/// (the sums of 2^14 terms, split evenly) all 16 lanes and the streams they read map to one set
+/// of the 12-way L1 and evict each other: the lanes run at half speed. The terms past the last
+/// whole segment (fewer than 16 x 16) continue from the last lane.
+pub(crate) fn lane_stride(terms: usize) -> usize {
+    let even = terms / LANES;
+    if even < 128 {
+        return even;
+    }
+    let q = even / 8;
+    8 * if q % 2 == 1 { q } else { q - 1 }
 }
 
 /// Where the lane loops read the increments `w[j]`, `j < len()`: a slice, or values formed on
@@ -203,12 +213,12 @@ impl<const RA: bool, const RB: bool, const RC: bool> Increments for Three<'_, RA
     }
 }
 
-/// The lane loops of the segmented forms over `terms` terms from the lanes' start values `v`
-/// (and `u`), then the remainder past the last whole segment; the sum of squares. Only the
+/// The lane loops of the segmented forms over `terms` terms, lane `l` from term `l seg` and its
+/// start values `v` (and `u`), then the remainder past the last whole segment; the sum of
+/// squares (`LANES seg <= terms`). Only the
 /// increments that enter a squared value are read (`terms - 1` of them).
 #[inline(always)]
-fn run_lanes<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, terms: usize, mut v: [f64; LANES], mut u: [f64; LANES], fast: bool) -> f64 {
-    let seg = segment_len(terms);
+fn run_lanes<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, terms: usize, seg: usize, mut v: [f64; LANES], mut u: [f64; LANES], fast: bool) -> f64 {
     let readable = w.len().min(terms.saturating_sub(1));
     let mut sq = [0.0f64; LANES];
     let done = if fast { lanes_fast::<DOUBLE, I>(w, seg, readable, &mut v, &mut u, &mut sq) } else { 0 };
@@ -359,7 +369,7 @@ mod tests {
     /// The running values at the segment starts of `terms` terms, exactly (double-double
     /// prefix of the increments from `d0`).
     fn exact_starts(d0: f64, w: &[f64], terms: usize) -> [f64; LANES] {
-        let seg = segment_len(terms);
+        let seg = lane_stride(terms);
         let mut starts = [0.0; LANES];
         let mut d = Dd { hi: d0, lo: 0.0 };
         for k in 0..terms {
@@ -396,7 +406,7 @@ mod tests {
     /// the AVX2 lanes (`fast`) or the scalar loop.
     fn three_sum(starts: [f64; LANES], s: [&[f64]; 3], rev: [bool; 3], terms: usize, fast: bool) -> f64 {
         fn go<const RA: bool, const RB: bool, const RC: bool>(starts: [f64; LANES], s: [&[f64]; 3], terms: usize, fast: bool) -> f64 {
-            run_lanes::<false, _>(&Three::<RA, RB, RC>::new(s[0], s[1], s[2]), terms, starts, [0.0; LANES], fast)
+            run_lanes::<false, _>(&Three::<RA, RB, RC>::new(s[0], s[1], s[2]), terms, lane_stride(terms), starts, [0.0; LANES], fast)
         }
         match rev {
             [false, false, false] => go::<false, false, false>(starts, s, terms, fast),
@@ -438,6 +448,21 @@ mod tests {
                 assert!((formed - want).abs() <= 1e-12 * want, "terms {terms}, {rev:?}: {formed} vs {want}");
             }
         }
+    }
+
+    #[test]
+    fn lane_strides_spread_over_cache_sets() {
+        // at one step the 16 lanes read 16 different lines of 64 bytes modulo 4 KiB (the L1 set
+        // index), and the terms past the lanes stay few
+        for terms in [2048usize, 4095, 8191, 16383, 16384, 65536, 100_000] {
+            let seg = lane_stride(terms);
+            assert!(LANES * seg <= terms && terms - LANES * seg < LANES * 16, "terms {terms}: stride {seg}");
+            let mut sets: Vec<usize> = (0..LANES).map(|l| (l * seg * 8 / 64) % 64).collect();
+            sets.sort_unstable();
+            sets.dedup();
+            assert_eq!(sets.len(), LANES, "terms {terms}: stride {seg} puts lanes in the same set");
+        }
+        assert_eq!(lane_stride(100), 100 / LANES);
     }
 
     #[test]
