@@ -10,11 +10,12 @@
 //! * and the levels double: `S_2m(i) = S_m(i) + S_m(i + m)`,
 //!   `T_2m(i) = T_m(i) + 2 T_m(i + m) + T_m(i + 2m)`.
 //!
-//! **Small factors** (m <= 2^14) are computed level by level inside tiles of 2^17 output
-//! positions (with a halo of up to 2^16 samples), so all of them come from one pass over the
+//! **Small factors** (m <= 2^13) are computed level by level inside tiles of 2^17 output
+//! positions (with a halo of up to 2^15 samples), so all of them come from one pass over the
 //! input, out of the L2 cache; each level is built in place while its terms read the same
 //! values, and the Allan levels go two at a time (`S_4m` straight from `S_m`). **Large
-//! factors** run a term along each block of 2^14 positions,
+//! factors** (m >= 2^14: from there on a running term costs less than the tile pass's level
+//! and the halo it needs) run a term along each block of 2^14 positions,
 //! `d2(i+1) = d2(i) + z_{i+2m} - 2 z_{i+m} + z_i` (the MVAR inner sum with one more running
 //! level), carried as segmented running sums ([`crate::running`]) whose 16 lanes each start
 //! from an exact term (the Allan terms: from the prefix sums of fine blocks of 2^10 samples,
@@ -36,9 +37,9 @@ use crate::kernels::SumN;
 use crate::running::{lane_stride, running2_sum_sq, running_sum_sq, running_sum_sq_streams, Increments, Three, LANES};
 use rayon::prelude::*;
 
-const SMALL_LOG: u32 = 14;
+const SMALL_LOG: u32 = 13;
 const TILE: usize = 1 << 17;
-const HALO: usize = 1 << 16;
+const HALO: usize = 1 << 15;
 
 /// Whether the pyramid can evaluate `est` at `ms` on data without gaps.
 pub fn applicable(est: Estimator, ms: &[usize]) -> bool {
