@@ -34,7 +34,7 @@
 use crate::dd::{split, two_sum, Dd};
 use crate::estimator::Estimator;
 use crate::kernels::SumN;
-use crate::running::{lane_stride, running2_sum_sq, running_sum_sq, running_sum_sq_streams, Increments, Three, LANES};
+use crate::running::{back_sums, lane_stride, running2_sum_sq, running_sum_sq, running_sum_sq_streams, Increments, Three, LANES};
 use rayon::prelude::*;
 
 const SMALL_LOG: u32 = 13;
@@ -773,23 +773,13 @@ fn edge_lanes(y: &[f64], left: bool, m: usize, i0: usize, term: impl Fn(usize) -
 /// The lanes' start values for a whole block of terms (BLOCK of them, increments `inc`):
 /// lane `l` starts at `l lane_stride(BLOCK)`, just before the fine grid point `l FINE` where
 /// `on_grid(l FINE)` gives the exact term; the `l (FINE - lane_stride(BLOCK))` increments
-/// between (at most 120) are summed in four plain lanes (as the running lanes themselves add
-/// increments in plain f64) and taken off in double-double.
+/// between (at most 120) are summed in plain f64 ([`back_sums`], as the running lanes
+/// themselves add increments) and taken off in double-double.
 fn lane_starts<I: Increments + ?Sized>(on_grid: impl Fn(usize) -> Dd, inc: &I) -> [f64; LANES] {
-    let seg = lane_stride(BLOCK);
+    let back = back_sums(inc, lane_stride(BLOCK), FINE);
     std::array::from_fn(|l| {
-        let (mut acc, mut j) = ([0.0f64; 4], l * seg);
-        while j + 4 <= l * FINE {
-            for (q, a) in acc.iter_mut().enumerate() {
-                *a += inc.at(j + q);
-            }
-            j += 4;
-        }
-        for j in j..l * FINE {
-            acc[0] += inc.at(j);
-        }
         let mut d = on_grid(l * FINE);
-        d.add(-((acc[0] + acc[1]) + (acc[2] + acc[3])));
+        d.add(-back[l]);
         d.value()
     })
 }

@@ -213,6 +213,48 @@ impl<const RA: bool, const RB: bool, const RC: bool> Increments for Three<'_, RA
     }
 }
 
+/// For each lane `l`, the sum of the increments `inc[l seg .. l step]` (`step - seg` a multiple
+/// of 4: a lane that starts `l (step - seg)` terms before the grid point `l step`), in four
+/// plain accumulators (increment `j` into accumulator `(j - l seg) mod 4`), AVX2 where the CPU
+/// has it (the same additions in the same order either way).
+pub(crate) fn back_sums<I: Increments + ?Sized>(inc: &I, seg: usize, step: usize) -> [f64; LANES] {
+    assert!(step >= seg && (step - seg) % 4 == 0 && (LANES - 1) * step <= inc.len(), "back sums of {seg}/{step} over {} increments", inc.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present, and every read lies below (LANES - 1) step <= inc.len()
+            return unsafe { back_sums_avx2(inc, seg, step) };
+        }
+    }
+    std::array::from_fn(|l| {
+        let mut acc = [0.0f64; 4];
+        for j in (l * seg..l * step).step_by(4) {
+            for (q, a) in acc.iter_mut().enumerate() {
+                *a += inc.at(j + q);
+            }
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn back_sums_avx2<I: Increments + ?Sized>(inc: &I, seg: usize, step: usize) -> [f64; LANES] {
+    use std::arch::x86_64::*;
+    std::array::from_fn(|l| {
+        // SAFETY: AVX2 is present and j + 4 <= l step <= inc.len() (checked by the caller)
+        unsafe {
+            let mut acc = _mm256_setzero_pd();
+            for j in (l * seg..l * step).step_by(4) {
+                acc = _mm256_add_pd(acc, inc.at4(j));
+            }
+            let mut a = [0.0f64; 4];
+            _mm256_storeu_pd(a.as_mut_ptr(), acc);
+            (a[0] + a[1]) + (a[2] + a[3])
+        }
+    })
+}
+
 /// The lane loops of the segmented forms over `terms` terms, lane `l` from term `l seg` and its
 /// start values `v` (and `u`), then the remainder past the last whole segment; the sum of
 /// squares (`LANES seg <= terms`). Only the
@@ -448,6 +490,24 @@ mod tests {
                 assert!((formed - want).abs() <= 1e-12 * want, "terms {terms}, {rev:?}: {formed} vs {want}");
             }
         }
+    }
+
+    #[test]
+    fn back_sums_equal_their_definition() {
+        let z: Vec<f64> = lcg_normal(3 * 16384, 5).iter().map(|v| v + 1e4).collect();
+        let (a, b, c) = (&z[2 * 16384..3 * 16384 - 1], &z[16384..2 * 16384 - 1], &z[..16384 - 1]);
+        let inc = Three::<false, false, true>::new(a, b, c);
+        let got = back_sums(&inc, 1016, 1024);
+        for (l, &g) in got.iter().enumerate() {
+            // the definition, in the same four accumulators
+            let mut acc = [0.0f64; 4];
+            for (k, j) in (l * 1016..l * 1024).enumerate() {
+                acc[k % 4] += inc.at(j);
+            }
+            let want = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+            assert_eq!(g.to_bits(), want.to_bits(), "lane {l}: {g} vs {want}");
+        }
+        assert_eq!(got[0], 0.0);
     }
 
     #[test]
