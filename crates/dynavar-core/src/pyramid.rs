@@ -180,8 +180,6 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
     s.clear();
     s.extend(y[a..a + len].iter().map(|v| v - mean));
     let own = TILE.min(m_samples - a);
-    // NaN and inf propagate through the subtraction; the caller falls back when any is found
-    let finite = s[..own].iter().fold(true, |ok, v| ok & v.is_finite());
     let mut fine = vec![Dd::ZERO; FINES];
     let mut moments = [Dd::ZERO; BLOCKS];
     let mut heads = vec![Dd::ZERO; if head > 0 { FINES } else { 0 }];
@@ -207,6 +205,9 @@ fn tile_body(y: &[f64], mean: f64, a: usize, k: Kind, small: &[(u32, usize)], to
             }
         }
     }
+    // NaN and inf propagate through the subtraction and into the sum of every fine block that
+    // holds one (so does a sum that overflows): the caller then takes the checked path
+    let finite = fine.iter().all(|d| d.hi.is_finite() && d.lo.is_finite());
     let mut sums = vec![0.0; small.len()];
     if k == Kind::Modified {
         t.clear();
