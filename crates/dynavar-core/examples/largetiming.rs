@@ -1,4 +1,4 @@
-//! Time per large-factor term (m >= 2^15), with the input in cache (3e5 samples) and out of it
+//! Time per large-factor term (m >= 2^14), with the input in cache (3e5 samples) and out of it
 //! (1e7): the octave path at the large factors less the same call at m = 1 alone (the tile
 //! pass both make). Profiling aid; best of 5.
 use dynavar_core::{pyramid, Estimator};
@@ -21,7 +21,7 @@ fn best(reps: usize, mut f: impl FnMut()) -> f64 {
 fn main() {
     for (n, reps, top) in [(300_000usize, 200, 17u32), (10_000_000, 3, 22)] {
         let y = common::uniform(n);
-        let ms: Vec<usize> = (15..=top).map(|j| 1usize << j).collect();
+        let ms: Vec<usize> = (14..=top).map(|j| 1usize << j).collect();
         let terms: usize = ms.iter().map(|&m| n + 1 - 2 * m).sum();
         for est in [Estimator::Oadev, Estimator::Mdev] {
             let ms: Vec<usize> = ms.iter().copied().filter(|&m| m <= est.max_m(n + 1)).collect();

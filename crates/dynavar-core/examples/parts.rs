@@ -17,8 +17,8 @@ fn main() {
     let n = 10_000_000;
     let y = common::uniform(n);
     let mean = best("scan and mean", || dynavar_core::series::scan_mean(&y).map(|s| s.mean).unwrap_or(0.0));
-    let small: Vec<usize> = (0..=14).map(|j| 1usize << j).collect();
-    let large: Vec<usize> = (15..=22).map(|j| 1usize << j).collect();
+    let small: Vec<usize> = (0..=13).map(|j| 1usize << j).collect();
+    let large: Vec<usize> = (14..=22).map(|j| 1usize << j).collect();
     best("oadev m=1", || pyramid::sums(&y, mean, Estimator::Oadev, &[1]).map(|v| v.len()).unwrap_or(0));
     best("oadev m<=16", || pyramid::sums(&y, mean, Estimator::Oadev, &[1, 2, 4, 8, 16]).map(|v| v.len()).unwrap_or(0));
     for est in [Estimator::Oadev, Estimator::Mdev] {

@@ -951,7 +951,7 @@ mod tests {
 
     #[test]
     fn large_factor_task_order_changes_nothing() {
-        // four large factors (2^15 .. 2^18) in one or more groups, chains cut into pieces or not
+        // five large factors (2^14 .. 2^18) in one or more groups, chains cut into pieces or not
         let n = 600_001;
         let y = crate::testutil::biased_drifting(n, 7, 1e4, 1e-3);
         let mean = finite_mean(&y);
