@@ -42,3 +42,13 @@ def test_explicit_taus(name):
     data = noise_kinds(3000, seed=9)["white"]
     taus = [0.02, 0.05, 0.3, 1.0, 2.5, 7.0]
     compare(name, data, 50.0, "freq", taus)
+
+
+@pytest.mark.parametrize("name", ["oadev", "mdev", "tdev", "ohdev", "totdev"])
+@pytest.mark.parametrize("n", [131_071, 100_003])
+def test_octave_large_factors(name, n):
+    # rate data long enough for the block-sum path's large factors (m >= 2^14, running terms);
+    # at 2^17 - 1 samples the last block of terms at 2^15 is whole, and the modified terms'
+    # last block starts its fourth stream past the record (an out-of-range slice once)
+    data = noise_kinds(n, seed=n)["random_walk"] + 1e3
+    compare(name, data, 1.0, "freq", "octave")

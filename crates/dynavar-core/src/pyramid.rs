@@ -459,7 +459,9 @@ fn large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, 
         Kind::Hadamard | Kind::Modified => {
             // z_{i+3m} - 3 z_{i+2m} + 3 z_{i+m} - z_i, zero where i + 3m runs past the record
             let have = if a + 3 * m < n { (n - a - 3 * m).min(last) } else { 0 };
-            let (z0, z1, z2, z3) = (&z[a..a + have], &z[a + m..a + m + have], &z[a + 2 * m..a + 2 * m + have], &z[a + 3 * m..a + 3 * m + have]);
+            // (the modified terms' last block can start its fourth stream past the record)
+            let s3 = (a + 3 * m).min(n);
+            let (z0, z1, z2, z3) = (&z[a..a + have], &z[a + m..a + m + have], &z[a + 2 * m..a + 2 * m + have], &z[s3..s3 + have]);
             for q in 0..have {
                 w[q] = (z3[q] - z0[q]) + 3.0 * (z1[q] - z2[q]);
             }
@@ -971,7 +973,9 @@ mod tests {
 
     #[test]
     fn pyramid_equals_exact_kernels() {
-        for &n in &[1000usize, 70_001, 300_000] {
+        // 2^17 - 1 samples: the Allan terms at 2^15 fill exactly four blocks (the last block is
+        // whole and its streams end at the record's last sample)
+        for &n in &[1000usize, 70_001, 131_071, 300_000] {
             let mut y = crate::testutil::biased_drifting(n, n as u64, 1e3, 1e-4);
             if n > 1000 {
                 y[n / 3] = 1e8; // an outlier: block sums keep it local
