@@ -511,8 +511,8 @@ pub(crate) struct Record<'a> {
 ///    Each window that starts in the tile gets its partial first block ("head": from its first
 ///    term to the block's end) at every tau, each window whose last term at that tau lies in
 ///    the tile its partial last block ("tail"), both from sub-block sums and at most three
-///    terms; a window too short to hold a whole block gets its whole sum there. Heads and tails are parked in
-///    the output rows (`devs`, and `ns` as bits), which step 3 overwrites.
+///    terms; a window too short to hold a whole block gets its whole sum there. Heads and
+///    tails are parked in the output rows (`devs`, and `ns` as bits), which step 3 overwrites.
 /// 2. Per tau, the block sums are accumulated in double-double (hi the rounded running sum,
 ///    lo its exact rounding errors).
 /// 3. Per window row: its interior sum at each tau is head + (difference of two accumulated

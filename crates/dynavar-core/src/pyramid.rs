@@ -34,7 +34,7 @@
 use crate::dd::{split, two_sum, Dd};
 use crate::estimator::Estimator;
 use crate::kernels::SumN;
-use crate::running::{back_sums, lane_stride, running2_sum_sq, running_sum_sq, running_sum_sq_streams, Increments, Three, LANES};
+use crate::running::{back_sums, lane_stride, running2_sum_sq, running_sum_sq, running_sum_sq_streams, write_increments, Increments, Three, LANES};
 use rayon::prelude::*;
 
 const SMALL_LOG: u32 = 13;
@@ -448,14 +448,7 @@ fn large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, 
     // increments of the running term; the last one is never used (and may read past the end)
     let last = cnt - 1;
     match k {
-        Kind::Allan => {
-            let (z0, z1, z2) = (&z[a..a + last], &z[a + m..a + m + last], &z[a + 2 * m..a + 2 * m + last]);
-            for q in 0..last {
-                // as two differences of neighbouring-level rates: each is exact when the two are
-                // within a factor of two (a bias), and no offset is needed
-                w[q] = (z2[q] - z1[q]) + (z0[q] - z1[q]);
-            }
-        }
+        Kind::Allan => write_increments(&allan_increments(z, m, a, last), &mut w[..last]),
         Kind::Hadamard | Kind::Modified => {
             // z_{i+3m} - 3 z_{i+2m} + 3 z_{i+m} - z_i, zero where i + 3m runs past the record
             let have = if a + 3 * m < n { (n - a - 3 * m).min(last) } else { 0 };
@@ -475,6 +468,13 @@ fn large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, 
     } else {
         running_sum_sq(d0, w)
     }
+}
+
+/// The increments `z_{i+2m} - 2 z_{i+m} + z_i` of the Allan term at factor `m`, for the `count`
+/// positions from `a`, as two differences of neighbouring-level rates ([`Three`]: each exact
+/// under a bias, so no offset is needed).
+fn allan_increments(z: &[f64], m: usize, a: usize, count: usize) -> Three<'_, false, false, false> {
+    Three::new(&z[a + 2 * m..a + 2 * m + count], &z[a + m..a + m + count], &z[a..a + count])
 }
 
 wide_fn!(large_block = large_block_body(z: &[f64], k: Kind, m: usize, a: usize, cnt: usize, d0: Dd, v0: Dd, w: &mut [f64]) -> f64);
@@ -536,9 +536,8 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: T
         let (m, a) = (ms[fi], bi * BLOCK);
         let cnt = (positions(k, m_samples, m) - a).min(BLOCK);
         if k == Kind::Allan && cnt == BLOCK {
-            // term d(i) = S_m(i + m) - S_m(i), increments z_{i+2m} - 2 z_{i+m} + z_i
-            let (z0, z1, z2) = (&y[a..a + cnt - 1], &y[a + m..a + m + cnt - 1], &y[a + 2 * m..a + 2 * m + cnt - 1]);
-            let inc = Three::<false, false, false>::new(z2, z1, z0);
+            // term d(i) = S_m(i + m) - S_m(i)
+            let inc = allan_increments(y, m, a, cnt - 1);
             let starts = lane_starts(|i| s_at(a + i + m, m).sub(s_at(a + i, m)), &inc);
             return running_sum_sq_streams(starts, &inc, cnt);
         }
@@ -605,8 +604,9 @@ pub struct Ends {
 
 /// [`sums`], and with `want_ends` the fine block prefix sums from both ends (for TOTVAR's
 /// reflected terms), taken from the same pass: each fine block also sums its first `M mod FINE`
-/// samples, which puts fine block boundaries counted from the right end on the same grid. `mean` is the constant
-/// removed from every sample (any value near the data will do: the statistics do not see it).
+/// samples, which puts fine block boundaries counted from the right end on the same grid.
+/// `mean` is the constant removed from every sample (any value near the data will do: the
+/// statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
 pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
     sums_ends_in(y, mean, est, ms, want_ends, TaskOrder::BEST)
@@ -732,27 +732,35 @@ fn end_prefix(y: &[f64], mean: f64, left: bool, max_m: usize) -> Vec<Dd> {
     p
 }
 
+/// The three streams of the reflected increments `z_{i+m} - 2 z_i + z_{m-1-i}` at one end
+/// (ALGORITHMS.md section 2 in rate form; `z` counted from the end in question) for the `r`
+/// positions from `i0`, as slices of `y`: at the left end the third runs backwards through `y`
+/// ([`Three`]`<false, false, true>`), at the right end (`z_q = y[n-1-q]`) the first two
+/// (`<true, true, false>`).
+fn edge_streams(y: &[f64], left: bool, m: usize, i0: usize, r: usize) -> [&[f64]; 3] {
+    let n = y.len();
+    if left {
+        [&y[i0 + m..i0 + m + r], &y[i0..i0 + r], &y[m - i0 - r..m - i0]]
+    } else {
+        [&y[n - i0 - m - r..n - i0 - m], &y[n - i0 - r..n - i0], &y[n - m + i0..n - m + i0 + r]]
+    }
+}
+
 /// One block of reflected terms at one end: positions `i0 .. i0 + len` (1 <= i0, i0 + len <= m),
-/// the first term `d0` exact, the rest by running increments
-/// `z_{i+m} - 2 z_i + z_{m-1-i}` (ALGORITHMS.md section 2 in rate form; `z` counted from the
-/// end in question).
+/// the first term `d0` exact, the rest by the running increments of [`edge_streams`], written
+/// to `w` first.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn edge_block_body(y: &[f64], left: bool, m: usize, i0: usize, len: usize, d0: Dd, w: &mut [f64]) -> f64 {
-    let n = y.len();
     let w = &mut w[..len];
+    let r = len - 1; // the last increment is never used
+    let [a, b, c] = edge_streams(y, left, m, i0, r);
     if left {
-        let (a, b, c) = (&y[i0 + m..i0 + m + len], &y[i0..i0 + len], &y[m - i0 - len..m - i0]);
-        for q in 0..len {
-            w[q] = (a[q] - b[q]) + (c[len - 1 - q] - b[q]);
-        }
+        write_increments(&Three::<false, false, true>::new(a, b, c), &mut w[..r]);
     } else {
-        // z_r = y[n-1-r]: the first two streams run backwards through y, the third forwards
-        let (a, b, c) = (&y[n - i0 - m - len..n - i0 - m], &y[n - i0 - len..n - i0], &y[n - m + i0..n - m + i0 + len]);
-        for q in 0..len {
-            w[q] = (a[len - 1 - q] - b[len - 1 - q]) + (c[q] - b[len - 1 - q]);
-        }
+        write_increments(&Three::<true, true, false>::new(a, b, c), &mut w[..r]);
     }
+    w[r] = 0.0;
     running_sum_sq(d0, w)
 }
 
@@ -760,15 +768,14 @@ wide_fn!(edge_block = edge_block_body(y: &[f64], left: bool, m: usize, i0: usize
 
 /// A whole block of reflected terms at one end, positions `i0 .. i0 + BLOCK` (`i0` a multiple of
 /// BLOCK, `i0 + BLOCK <= m`), the lanes started from the exact terms `term(i)` on the fine grid
-/// ([`lane_starts`]), the increments of [`edge_block_body`] formed where the lanes read them.
+/// ([`lane_starts`]), the increments of [`edge_streams`] formed where the lanes read them.
 fn edge_lanes(y: &[f64], left: bool, m: usize, i0: usize, term: impl Fn(usize) -> Dd) -> f64 {
-    let n = y.len();
-    let r = BLOCK - 1; // increments used
+    let [a, b, c] = edge_streams(y, left, m, i0, BLOCK - 1);
     if left {
-        let inc = Three::<false, false, true>::new(&y[i0 + m..i0 + m + r], &y[i0..i0 + r], &y[m - i0 - r..m - i0]);
+        let inc = Three::<false, false, true>::new(a, b, c);
         running_sum_sq_streams(lane_starts(|i| term(i0 + i), &inc), &inc, BLOCK)
     } else {
-        let inc = Three::<true, true, false>::new(&y[n - i0 - m - r..n - i0 - m], &y[n - i0 - r..n - i0], &y[n - m + i0..n - m + i0 + r]);
+        let inc = Three::<true, true, false>::new(a, b, c);
         running_sum_sq_streams(lane_starts(|i| term(i0 + i), &inc), &inc, BLOCK)
     }
 }

@@ -213,6 +213,15 @@ impl<const RA: bool, const RB: bool, const RC: bool> Increments for Three<'_, RA
     }
 }
 
+/// Writes the increments `inc[0 .. w.len()]` to `w` (for the paths that start their lanes from
+/// segment sums, which need the increments twice).
+#[inline(always)]
+pub(crate) fn write_increments<I: Increments + ?Sized>(inc: &I, w: &mut [f64]) {
+    for (j, v) in w.iter_mut().enumerate() {
+        *v = inc.at(j);
+    }
+}
+
 /// For each lane `l`, the sum of the increments `inc[l seg .. l step]` (`step - seg` a multiple
 /// of 4: a lane that starts `l (step - seg)` terms before the grid point `l step`), in four
 /// plain accumulators (increment `j` into accumulator `(j - l seg) mod 4`), AVX2 where the CPU
@@ -257,8 +266,8 @@ unsafe fn back_sums_avx2<I: Increments + ?Sized>(inc: &I, seg: usize, step: usiz
 
 /// The lane loops of the segmented forms over `terms` terms, lane `l` from term `l seg` and its
 /// start values `v` (and `u`), then the remainder past the last whole segment; the sum of
-/// squares (`LANES seg <= terms`). Only the
-/// increments that enter a squared value are read (`terms - 1` of them).
+/// squares (`LANES seg <= terms`). Only the increments that enter a squared value are read
+/// (`terms - 1` of them).
 #[inline(always)]
 fn run_lanes<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, terms: usize, seg: usize, mut v: [f64; LANES], mut u: [f64; LANES], fast: bool) -> f64 {
     let readable = w.len().min(terms.saturating_sub(1));
@@ -310,7 +319,7 @@ fn lanes_fast<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, seg: usize, rea
     {
         if std::arch::is_x86_feature_detected!("avx2") && seg > 0 {
             // the last lane's step k reads up to (LANES - 1) seg + k + 3
-            let room = readable.min(w.len()).saturating_sub((LANES - 1) * seg).min(seg);
+            let room = readable.saturating_sub((LANES - 1) * seg).min(seg);
             let steps = room - room % 4;
             // SAFETY: AVX2 is present (checked above) and every read stays inside the readable
             // increments: lane l reads l * seg + k .. l * seg + k + 4 with k + 4 <= steps <= room.
