@@ -151,17 +151,22 @@ def test_fast_equals_direct_hops():
         np.testing.assert_array_equal(r.ns.ravel(), n)
 
 
-def test_progress_and_interrupt():
+def test_progress_ends_at_total_and_an_exception_from_it_stops_the_run():
     y = np.random.default_rng(12).standard_normal(5000)
     calls = []
     dynavar.davar(y, window=1000, progress=lambda d, t: calls.append((d, t)))
-    assert calls[-1][0] == calls[-1][1] == len(calls)
+    # a short run: the one call at the end, all work counted
+    assert calls[-1][0] == calls[-1][1] > 0
+    assert all(0 <= d <= t for d, t in calls)
+
+    class Stop(Exception):
+        pass
 
     def stop(d, t):
-        if d == 2:
-            raise KeyboardInterrupt
+        raise Stop
 
-    with pytest.raises(KeyboardInterrupt):
+    # the first call of the callback (at 0.25 s, or at the end) raises; the run stops with it
+    with pytest.raises(Stop):
         dynavar.davar(y, window=1000, progress=stop)
 
 

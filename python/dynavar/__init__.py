@@ -16,8 +16,10 @@ from .errors import (
     InvalidArgumentError,
     NoFiniteDataError,
     NonFiniteError,
+    TooLargeError,
     TooShortError,
 )
+from ._memory import memory_limit, set_memory_limit
 from .static import StaticResult, adev, hdev, mdev, oadev, ohdev, tdev, totdev
 
 __all__ = [
@@ -44,5 +46,8 @@ __all__ = [
     "NonFiniteError",
     "TooShortError",
     "NoFiniteDataError",
+    "TooLargeError",
+    "set_memory_limit",
+    "memory_limit",
     "InternalError",
 ]

@@ -7,6 +7,7 @@ contiguous float64 vector and a tau specification, and rejects what cannot be co
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -18,30 +19,71 @@ TAU_KEYWORDS = ("octave", "decade", "all")
 
 
 def as_data(data, name: str = "data") -> np.ndarray:
-    """Return `data` as a contiguous 1-D float64 array, or raise naming what is wrong."""
+    """Return `data` as a contiguous 1-D float64 array, or raise naming what is wrong.
+
+    A masked array's masked entries become NaN (missing samples). Numbers of any real dtype
+    are converted; booleans, complex values, dates and durations (datetime64, timedelta64),
+    strings, ``None`` and other objects are refused rather than converted: a number made from
+    them would mean nothing the user intended.
+    """
     if isinstance(data, (str, bytes)):
         raise InvalidArgumentError(f"{name} must be a 1-D array of numbers, got a {type(data).__name__}")
+    mask = None
+    if isinstance(data, np.ma.MaskedArray):
+        mask = np.ma.getmaskarray(data)
+        data = np.ma.getdata(data)
     try:
         arr = np.asarray(data)
     except Exception as exc:  # ragged lists and the like
         raise InvalidArgumentError(f"{name} cannot be read as an array of numbers: {exc}") from None
-    if arr.dtype == object or arr.dtype.kind in "USV":
-        try:
-            arr = arr.astype(np.float64)
-        except (TypeError, ValueError):
+    kind = arr.dtype.kind
+    if kind in "mM":
+        raise InvalidArgumentError(
+            f"{name} holds {arr.dtype} values (times or durations), not samples; pass the measured values, "
+            "and the sampling rate as rate="
+        )
+    if kind in "USV":
+        raise InvalidArgumentError(f"{name} must hold numbers only (got text of dtype {arr.dtype}); convert the column to numbers first")
+    if kind == "O":
+        flat = arr.ravel()
+        bad = next((v for v in flat if isinstance(v, bool) or not isinstance(v, (numbers.Real, np.floating, np.integer))), _NONE)
+        if bad is not _NONE:
+            where = int(np.flatnonzero([v is bad for v in flat])[0]) if flat.size else 0
             raise InvalidArgumentError(
-                f"{name} must hold numbers only (dtype {arr.dtype} could not be converted to float)"
-            ) from None
-    if arr.dtype.kind == "c":
+                f"{name} must hold numbers only: {name}[{where}] is {bad!r} ({type(bad).__name__}); use NaN for a missing sample"
+            )
+        arr = arr.astype(np.float64)
+    if kind == "c":
         raise InvalidArgumentError(f"{name} must be real, got complex values")
-    if arr.dtype.kind == "b":
+    if kind == "b":
         raise InvalidArgumentError(f"{name} must hold numbers, got booleans")
     if arr.ndim != 1:
         raise InvalidArgumentError(
             f"{name} must be 1-D, got an array of shape {arr.shape}"
             + ("; pass one column (axis) at a time" if arr.ndim == 2 else "")
         )
-    return np.ascontiguousarray(arr, dtype=np.float64)
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    if mask is not None and mask.any():
+        out = np.where(np.broadcast_to(mask, out.shape), np.nan, out)
+    return out
+
+
+_NONE = object()
+
+
+def as_count(name: str, value, minimum: int = 1, maximum: int | None = None, what: str = "samples") -> int:
+    """A whole number in ``minimum..maximum`` (any size of Python int is checked, none overflows)."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        if isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise InvalidArgumentError(f"{name}={value!r} must be a whole number of {what}")
+    value = int(value)
+    if value < minimum:
+        raise InvalidArgumentError(f"{name}={value} must be >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise InvalidArgumentError(f"{name}={value} must not exceed the record ({maximum} {what})")
+    return value
 
 
 def as_data_type(data_type) -> str:
@@ -77,3 +119,9 @@ def as_taus(taus):
     if arr.ndim != 1:
         raise InvalidArgumentError(f"taus must be 1-D, got shape {arr.shape}")
     return None, [float(t) for t in arr]
+
+
+def check_progress(progress) -> None:
+    """A progress callback is None or callable ``progress(done, total)``."""
+    if progress is not None and not callable(progress):
+        raise InvalidArgumentError(f"progress={progress!r} must be a callable progress(done, total) or None")

@@ -179,6 +179,26 @@ def totvar_bias(alpha, taus, record_seconds: float) -> np.ndarray:
     return 1.0 - a * np.asarray(taus) / record_seconds
 
 
+def check_alpha(alpha, n: int, estimator: str) -> np.ndarray:
+    """Noise classes as an int64 array of n entries (one value is broadcast), each a class the
+    estimator's EDF is defined for: -2..2 for the Allan family, -4..2 for the Hadamard family
+    (Greenhall and Riley 2003 need ``alpha + 2d > 1``)."""
+    lo = -4 if _FAMILY[estimator][0] == 3 else -2
+    try:
+        a = np.asarray(alpha)
+    except Exception:  # noqa: BLE001 - anything that is not array-like
+        a = np.asarray(None, dtype=object)
+    if a.dtype.kind not in "iuf" or a.ndim > 1 or (a.dtype.kind == "f" and not np.all(np.isfinite(a) & (a == np.round(a)))):
+        raise InvalidArgumentError(f"alpha={alpha!r} must be an integer noise class or one per tau ({lo}..2)")
+    if a.ndim == 1 and a.size not in (1, n):
+        raise InvalidArgumentError(f"alpha has {a.size} entries; give one noise class or one per tau ({n})")
+    a = np.broadcast_to(a.astype(np.int64).reshape(-1) if a.ndim else a.astype(np.int64), (n,)).copy()
+    bad = (a < lo) | (a > 2)
+    if bad.any():
+        raise InvalidArgumentError(f"alpha={a[bad][0]} is not a noise class in {lo}..2 for {estimator}")
+    return a
+
+
 def identify_noise(res) -> np.ndarray:
     """Integer noise class alpha at each tau of a static result (lag-1 ACF, B1 fallback)."""
     if res._data is None:
@@ -231,6 +251,13 @@ class Confidence:
     level: float
 
 
+def check_level(level) -> float:
+    """A confidence level strictly between 0 and 1."""
+    if isinstance(level, bool) or not isinstance(level, (int, float, np.floating)) or not 0 < level < 1:
+        raise InvalidArgumentError(f"level={level!r} must be a number in (0, 1)")
+    return float(level)
+
+
 def interval(devs, edf_values, level: float):
     """Chi-square interval of deviations with `edf_values` degrees of freedom."""
     devs = np.asarray(devs, dtype=float)
@@ -260,14 +287,17 @@ def confidence(res, level: float = 0.683, alpha=None) -> Confidence:
     -------
     Confidence
     """
-    if not (isinstance(level, (int, float)) and 0 < level < 1):
-        raise InvalidArgumentError(f"level={level!r} must be a number in (0, 1)")
+    from .dynamic import DynamicResult
+    from .static import StaticResult
+
+    if isinstance(res, DynamicResult):
+        raise InvalidArgumentError("confidence() takes a static result; for a DynamicResult use r.confidence(level)")
+    if not isinstance(res, StaticResult):
+        raise InvalidArgumentError(f"res must be a result of a static estimator (dynavar.oadev, ...), got {type(res).__name__}")
+    check_level(level)
     if alpha is None:
         alpha = res.alpha if res.alpha is not None else identify_noise(res)
-    alpha = np.broadcast_to(np.asarray(alpha, dtype=np.int64), res.m.shape).copy()
-    bad = (alpha < -2) | (alpha > 2)
-    if bad.any():
-        raise InvalidArgumentError(f"alpha={alpha[bad][0]} is not a noise class in -2..2")
+    alpha = check_alpha(alpha, len(res.m), res.estimator)
     e = edf(res, alpha)
     lo, hi = interval(res.devs, e, level)
     return Confidence(taus=res.taus, devs=res.devs, lo=lo, hi=hi, edf=e, alpha=alpha, level=level)
@@ -305,7 +335,7 @@ def dynamic_edf(r, alpha=None) -> np.ndarray:
             lookup = dict(zip(whole.m.tolist(), ids.tolist()))
             alpha_t = np.array([lookup.get(int(m), 0) for m in r.m], dtype=np.int64)
     else:
-        alpha_t = np.broadcast_to(np.asarray(alpha, dtype=np.int64), r.m.shape)
+        alpha_t = check_alpha(alpha, len(r.m), r.estimator)
     d, unmod, overl, _ = _FAMILY[r.estimator]
     points = r.length + (1 if r.data_type == "freq" else 0)
     out = np.full(r.devs.shape, np.nan)

@@ -15,20 +15,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._input import as_data, as_data_type, as_rate, as_taus
-from .errors import InvalidArgumentError
+from ._input import as_count, check_progress, as_data, as_data_type, as_rate, as_taus
+from .errors import InvalidArgumentError, TooLargeError, TooShortError
 from .static import ESTIMATORS
 
 
-def _count(name: str, value, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
-        if isinstance(value, (float, np.floating)) and float(value).is_integer():
-            value = int(value)
-        else:
-            raise InvalidArgumentError(f"{name}={value!r} must be a whole number of samples")
-    if value < minimum:
-        raise InvalidArgumentError(f"{name}={value} must be >= {minimum}")
-    return int(value)
+def _record(data, need: int) -> np.ndarray:
+    """The data as float64, refused first when empty (so the error names the data, not a window)."""
+    arr = as_data(data)
+    if arr.size == 0:
+        raise TooShortError(f"data: 0 samples given, at least {need} needed")
+    return arr
 
 
 def _estimator(name) -> str:
@@ -112,18 +109,16 @@ class DynamicResult:
 
     def confidence(self, level: float = 0.683, alpha=None):
         """Chi-square bounds of every value: ``(lo, hi)``, each of shape (E, T)."""
-        from .confidence import interval
+        from .confidence import check_level, interval
 
-        if not (isinstance(level, (int, float)) and 0 < level < 1):
-            raise InvalidArgumentError(f"level={level!r} must be a number in (0, 1)")
-        return interval(self.devs, self.edf(alpha), level)
+        return interval(self.devs, self.edf(alpha), check_level(level))
 
     def fit_noise(self, *, units="deg/h", terms="QNBKR", method="wnnls", alpha=None):
         """IEEE-952 coefficients of every epoch, as (E,) arrays in a :class:`dynavar.NoiseFit`.
 
         All epochs are fitted at once (batched weighted NNLS, EDF weights per epoch and tau).
         """
-        from .noise import TERMS, _check_terms, _make_fit, _slopes, check_units, fit_curves
+        from .noise import TERMS, _check_terms, _make_fit, _slopes, check_units, fit_coefficients
 
         units = check_units(units)
         terms = _check_terms(terms)
@@ -137,13 +132,7 @@ class DynamicResult:
         if method != "wnnls":
             raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
         e = self.edf(alpha)
-        c, sd, act = fit_curves(self.taus, self.devs**2, e, terms)
-        internal = {k: np.zeros(E) for k in TERMS}
-        sd_int = {k: np.full(E, np.nan) for k in TERMS}
-        for j, k in enumerate(terms):
-            internal[k] = np.sqrt(c[:, j])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sd_int[k] = np.where(act[:, j] & (c[:, j] > 0), sd[:, j] / (2 * np.sqrt(c[:, j])), np.nan)
+        internal, sd_int = fit_coefficients(self.taus, self.devs, e, terms)
         return _make_fit(internal, sd_int, units, "wnnls", terms, "edf")
 
     def to_frame(self):
@@ -200,9 +189,16 @@ def _taus(taus, rate: float, estimator: str, max_window: int, data_type: str) ->
 
 def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params, progress, bias_correction=False):
     ms = _taus(taus, rate, estimator, max_window, dt)
-    if progress is not None and not callable(progress):
-        raise InvalidArgumentError(f"progress={progress!r} must be a callable progress(done, total) or None")
-    t, devs, ns = _core.dynamic_eval(arr, rate, dt, estimator, start, length, ms, progress)
+    check_progress(progress)
+    try:
+        t, devs, ns = _core.dynamic_eval(arr, rate, dt, estimator, start, length, ms, progress)
+    except TooLargeError as exc:
+        given = {k: params[k] for k in ("window", "min_window", "max_window", "hop") if k in params}
+        args = ", ".join(f"{k}={v}" for k, v in given.items())
+        raise TooLargeError(
+            f"{exc} (from {args}, taus={taus!r}: {len(start)} epochs x {len(ms)} taus); "
+            "raise hop, choose fewer taus, or dynavar.set_memory_limit() to allow more"
+        ) from None
     E = len(start)
     devs = devs.reshape(E, len(ms))
     ns = ns.reshape(E, len(ms))  # int64 from the core
@@ -267,9 +263,10 @@ def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oade
     DynamicResult
         ``devs[e]`` equals ``estimator(data[start[e]:start[e]+length[e]])`` at the same taus.
     """
-    arr, dt, r = as_data(data), as_data_type(data_type), as_rate(rate)
-    window = _count("window", window, 4)
-    hop = max(1, window // 20) if hop is None else _count("hop", hop)
+    window = as_count("window", window, 4)
+    arr, dt, r = _record(data, window), as_data_type(data_type), as_rate(rate)
+    window = as_count("window", window, 4, len(arr))
+    hop = max(1, window // 20) if hop is None else as_count("hop", hop, 1, len(arr))
     est = _estimator(estimator)
     # the kurtosis of fixed windows is only computed when asked for (DynamicResult.kurtosis)
     start, length = _core.fixed_windows_of(len(arr), window, hop)
@@ -335,13 +332,15 @@ def kdtvar(
     -------
     DynamicResult
     """
-    arr, dt, r = as_data(data), as_data_type(data_type), as_rate(rate)
-    lo = _count("min_window", min_window, 4)
-    hi = _count("max_window", max_window, 4)
+    lo = as_count("min_window", min_window, 4)
+    arr, dt, r = _record(data, lo), as_data_type(data_type), as_rate(rate)
+    n = len(arr)
+    lo = as_count("min_window", lo, 4, n)
+    hi = as_count("max_window", max_window, 4, n)
     if lo > hi:
         raise InvalidArgumentError(f"min_window={lo} must be <= max_window={hi}")
-    hop = max(1, lo // 20) if hop is None else _count("hop", hop)
-    init = hi if initial_window is None else _count("initial_window", initial_window, 4)
+    hop = max(1, lo // 20) if hop is None else as_count("hop", hop, 1, n)
+    init = hi if initial_window is None else as_count("initial_window", initial_window, 4, n)
     if window_step is None:
         step = 2.0 * hop * (hi - lo) / lo
     else:
@@ -355,9 +354,13 @@ def kdtvar(
         span = None
         if reference_span is not None:
             try:
-                a, b = (int(v) for v in reference_span)
+                a, b = (as_count("reference_span", v, 0, n) for v in reference_span)
             except (TypeError, ValueError):
-                raise InvalidArgumentError(f"reference_span={reference_span!r} must be (start, stop) sample indices") from None
+                raise InvalidArgumentError(
+                    f"reference_span={reference_span!r} must be (start, stop) sample indices with 0 <= start < stop <= {n}"
+                ) from None
+            if a >= b:
+                raise InvalidArgumentError(f"reference_span={reference_span!r} must satisfy 0 <= start < stop <= {n}")
             span = (a, b)
         k = float(_core.auto_threshold(arr, dt, hi, span))
     elif isinstance(threshold, bool) or not isinstance(threshold, (numbers.Real, np.floating, np.integer)):

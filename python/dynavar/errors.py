@@ -3,7 +3,9 @@
 Every input error is a :class:`DynavarError`, itself a :class:`ValueError`, so
 ``except ValueError`` keeps working; the subclasses say what kind of problem it was.
 A bug in the compiled core surfaces as :class:`InternalError` (a :class:`RuntimeError`),
-never as a crash of the interpreter.
+never as a crash of the interpreter. A request whose result or working arrays would exceed the
+memory limit (:func:`dynavar.set_memory_limit`) is a :class:`TooLargeError`, sized before anything
+is allocated.
 """
 
 from ._core import (  # noqa: F401  (re-exported)
@@ -12,6 +14,7 @@ from ._core import (  # noqa: F401  (re-exported)
     InvalidArgumentError,
     NoFiniteDataError,
     NonFiniteError,
+    TooLargeError,
     TooShortError,
 )
 
@@ -21,5 +24,6 @@ __all__ = [
     "NonFiniteError",
     "TooShortError",
     "NoFiniteDataError",
+    "TooLargeError",
     "InternalError",
 ]

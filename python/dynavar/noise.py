@@ -148,6 +148,52 @@ def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: flo
     return c, sd, act
 
 
+# internal coefficient k at scaled taus (tau / 2^et) and devs (dev / 2^ed) times these powers
+# of two gives it in the data's units: Q [U s], N [U s^0.5], B [U], K [U s^-0.5], R [U s^-1]
+_TAU_POWER = {"Q": 1.0, "N": 0.5, "B": 0.0, "K": -0.5, "R": -1.0}
+_MAX_TAU_DECADES = 30.0
+
+
+def fit_coefficients(taus, devs, edf, terms: str = TERMS):
+    """Weighted NNLS of :func:`fit_curves` on deviations, safe over the whole range of f64.
+
+    The taus are divided by a power of four near their geometric mean and the deviations by a
+    power of two near their largest value, both exact, so that neither the model's columns
+    (``1/tau^2`` to ``tau^2``) nor the variances (``dev^2``) over- or underflow; the
+    coefficients are scaled back exactly.
+
+    Parameters
+    ----------
+    taus : ndarray, shape (T,)
+        Finite, positive averaging times in seconds.
+    devs : ndarray, shape (E, T)
+        Deviations; NaN (and only NaN) marks a value to leave out.
+    edf : ndarray, shape (E, T) or None
+
+    Returns
+    -------
+    coef, sd : dict of ndarray, shape (E,)
+        Each term's coefficient (0 where not selected or fitted to zero) and its standard error
+        (NaN where inactive), in the data's rate unit with time in seconds.
+    """
+    t = np.asarray(taus, dtype=float)
+    d = np.atleast_2d(np.asarray(devs, dtype=float))
+    E = d.shape[0]
+    et = 2 * int(np.round(np.mean(np.log2(t)) / 2))
+    finite = d[np.isfinite(d)]
+    ed = int(np.frexp(finite.max())[1]) if finite.size else 0
+    c, sdc, act = fit_curves(np.ldexp(t, -et), np.ldexp(d, -ed) ** 2, edf, terms)
+    coef = {k: np.zeros(E) for k in TERMS}
+    sd = {k: np.full(E, np.nan) for k in TERMS}
+    for j, k in enumerate(terms):
+        back = 2.0 ** (ed + _TAU_POWER[k] * et)
+        root = np.sqrt(c[:, j])
+        coef[k] = root * back
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sd[k] = np.where(act[:, j] & (c[:, j] > 0), sdc[:, j] / (2 * root), np.nan) * back
+    return coef, sd
+
+
 @dataclass
 class NoiseFit:
     """IEEE-952 coefficients in report units (floats, or (E,) arrays for a dynamic result).
@@ -224,6 +270,32 @@ def _slopes(taus, devs, terms):
     return out
 
 
+def _as_floats(name: str, values) -> np.ndarray:
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{name} must be an array of numbers, got {type(values).__name__}") from None
+    if a.ndim != 1:
+        raise InvalidArgumentError(f"{name} must be 1-D, got shape {a.shape}")
+    return a
+
+
+def _check_curve(taus: np.ndarray, devs: np.ndarray) -> None:
+    """A curve to fit: at least one tau, each finite and > 0, each deviation finite and > 0."""
+    if taus.size == 0:
+        raise InvalidArgumentError("taus is empty: nothing to fit")
+    for name, v, unit in (("taus", taus, " (seconds)"), ("devs", devs, "")):
+        bad = ~(np.isfinite(v) & (v > 0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InvalidArgumentError(f"{name}[{i}]={v[i]} must be finite and > 0{unit}; the IEEE-952 model needs positive deviations")
+    span = float(np.log10(taus.max() / taus.min()))
+    if span > _MAX_TAU_DECADES:
+        raise InvalidArgumentError(
+            f"taus span {span:.0f} decades ({taus.min():g} to {taus.max():g} s); the IEEE-952 model can be fitted over at most {_MAX_TAU_DECADES:.0f}"
+        )
+
+
 def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method="wnnls", alpha=None) -> NoiseFit:
     """Fit the IEEE-952 coefficients to a deviation curve.
 
@@ -251,8 +323,8 @@ def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method=
     -------
     NoiseFit
     """
+    from .confidence import check_alpha, identify_noise
     from .confidence import edf as edf_of
-    from .confidence import identify_noise
     from .dynamic import DynamicResult
     from .static import StaticResult
 
@@ -261,40 +333,48 @@ def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method=
     if method not in ("wnnls", "slopes"):
         raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
     if isinstance(res, DynamicResult):
-        return res.fit_noise(units=units, terms=terms, method=method)
+        if devs is not None or edf is not None:
+            raise InvalidArgumentError("give either a result or taus and devs, not both")
+        return res.fit_noise(units=units, terms=terms, method=method, alpha=alpha)
     weights = "edf"
     if isinstance(res, StaticResult):
-        if devs is not None:
-            raise InvalidArgumentError("give either a result or taus and devs, not both")
+        if devs is not None or edf is not None:
+            raise InvalidArgumentError("give either a result or taus and devs (and edf), not both")
         taus, d = res.taus, res.devs
         if res.estimator in ("mdev", "tdev"):
             raise InvalidArgumentError(f"the IEEE-952 model is for the Allan variance; fit a result of oadev, adev or totdev, not {res.estimator}")
+        _check_curve(taus, d)
         if alpha is None:
             alpha = res.alpha if res.alpha is not None else identify_noise(res)
-        e = edf_of(res, alpha)
+        e = edf_of(res, check_alpha(alpha, len(res.m), res.estimator))
     else:
+        if res is None or isinstance(res, (str, bytes, dict)):
+            raise InvalidArgumentError(f"res must be a result (dynavar.oadev, ...) or taus in seconds, got {type(res).__name__}")
         if devs is None:
             raise InvalidArgumentError("fit_noise(taus, devs): devs is missing")
-        taus = np.asarray(res, dtype=float)
-        d = np.asarray(devs, dtype=float)
+        if alpha is not None:
+            raise InvalidArgumentError("alpha applies to a result; with bare taus and devs give edf= instead")
+        taus = _as_floats("taus", res)
+        d = _as_floats("devs", devs)
         if taus.shape != d.shape or taus.ndim != 1:
             raise InvalidArgumentError(f"taus and devs must be 1-D of the same length, got {taus.shape} and {d.shape}")
-        if np.any(~np.isfinite(taus)) or np.any(taus <= 0):
-            raise InvalidArgumentError("taus must be finite and > 0 (seconds)")
+        _check_curve(taus, d)
         if edf is None:
             warnings.warn("fit_noise: no EDF given, weighting by relative error only; the weights are approximate", stacklevel=2)
             e = None
             weights = "relative"
         else:
-            e = np.asarray(edf, dtype=float)
+            e = _as_floats("edf", edf)
+            if e.shape != d.shape:
+                raise InvalidArgumentError(f"edf must have one value per tau ({d.shape[0]}), got shape {e.shape}")
+            bad = ~(np.isfinite(e) & (e > 0))
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise InvalidArgumentError(f"edf[{i}]={e[i]} must be finite and > 0 (degrees of freedom)")
     if method == "slopes":
         vals = {k: float(v[0]) for k, v in _slopes(taus, d, terms).items()}
         return _make_fit(vals, {k: math.nan for k in TERMS}, units, "slopes", terms, "none")
-    c, sd, act = fit_curves(taus, d**2, None if e is None else e[None, :], terms)
-    internal = {k: 0.0 for k in TERMS}
-    sd_int = {k: math.nan for k in TERMS}
-    for j, k in enumerate(terms):
-        internal[k] = float(math.sqrt(c[0, j]))
-        if act[0, j] and c[0, j] > 0:
-            sd_int[k] = float(sd[0, j] / (2 * math.sqrt(c[0, j])))
+    coef, sd = fit_coefficients(taus, d[None, :], None if e is None else e[None, :], terms)
+    internal = {k: float(v[0]) for k, v in coef.items()}
+    sd_int = {k: float(v[0]) for k, v in sd.items()}
     return _make_fit(internal, sd_int, units, "wnnls", terms, weights)

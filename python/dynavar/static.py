@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._input import as_data, as_data_type, as_rate, as_taus
+from ._input import as_data, as_data_type, as_rate, as_taus, check_progress
+from .errors import InvalidArgumentError, TooShortError
 
 ESTIMATORS = ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev")
 
@@ -56,6 +57,11 @@ class StaticResult:
         Noise class per tau used for the bias correction (``totdev(bias_correction=True)``).
     bias_corrected : bool
         Whether the TOTVAR bias correction was applied.
+    dropped : ndarray, shape (D,)
+        Averaging times in seconds that were asked for but have no value: explicit taus outside
+        the estimator's range (below ``1/rate`` or beyond the longest tau the record holds), and
+        grid taus with fewer than 2 terms free of missing samples. Empty when nothing was
+        dropped.
     """
 
     taus: np.ndarray
@@ -69,6 +75,7 @@ class StaticResult:
     n_samples: int
     alpha: np.ndarray | None = None
     bias_corrected: bool = False
+    dropped: np.ndarray = field(default_factory=lambda: np.empty(0))
     _data: np.ndarray | None = field(default=None, repr=False)
 
     def __iter__(self):
@@ -97,13 +104,33 @@ class StaticResult:
         )
 
 
-def _static(estimator: str, data, rate, data_type, taus) -> StaticResult:
+def _static(estimator: str, data, rate, data_type, taus, progress=None) -> StaticResult:
     arr = as_data(data)
     dt = as_data_type(data_type)
     r = as_rate(rate)
     kind, seconds = as_taus(taus)
-    m, t, devs, ns = _core.static_dev(arr, r, dt, estimator, kind, seconds)
+    check_progress(progress)
+    m, t, devs, ns, gappy = _core.static_dev(arr, r, dt, estimator, kind, seconds, progress)
     ns = ns.astype(np.int64)
+    dropped = gappy.astype(np.float64) / r
+    if seconds is not None:
+        # explicit taus that round to no factor the estimator can take on this record
+        top = int(_core.max_m(estimator, arr.size + (1 if dt == "freq" else 0)))
+        asked = np.asarray(seconds)
+        fac = np.round(asked * r)
+        outside = asked[(fac < 1) | (fac > top)]
+        dropped = np.union1d(dropped, outside)
+        if len(t) == 0 and len(outside) == len(asked):
+            raise InvalidArgumentError(
+                f"taus={taus!r}: no averaging time fits {estimator} on {arr.size} samples at {r:g} Hz "
+                f"(tau must lie between 1/rate = {1 / r:g} s and {top / r:g} s)"
+            )
+    if len(t) == 0:
+        nan = int(np.isnan(arr).sum())
+        raise TooShortError(
+            f"{estimator}: no tau has 2 terms free of missing samples ({nan} of {arr.size} samples are NaN); "
+            f"dropped taus {np.round(dropped, 12).tolist()} s"
+        )
     return StaticResult(
         taus=t,
         devs=devs,
@@ -114,6 +141,7 @@ def _static(estimator: str, data, rate, data_type, taus) -> StaticResult:
         rate=r,
         data_type=dt,
         n_samples=arr.size,
+        dropped=dropped,
         _data=arr,
     )
 
@@ -131,7 +159,14 @@ data_type : {{"freq", "rate", "phase", "angle"}}, default "freq"
     ``"phase"``/``"angle"``: integrated angle or time error.
 taus : {{"octave", "decade", "all"}} or array_like of float, default "octave"
     Averaging times: a grid keyword or times in seconds (rounded to the nearest multiple of
-    ``1/rate``; those beyond the estimator's range are dropped).
+    ``1/rate``; those beyond the estimator's range are dropped and listed in
+    ``result.dropped``). ``"all"`` evaluates every factor m: its cost grows as the square of
+    the record length (seconds at 1e5 samples, hours at 1e7); pass `progress` to watch it.
+progress : callable, optional
+    ``progress(done, total)``, called at most every 0.25 s while the call runs and once at the
+    end with ``done == total`` (units: averaging factors evaluated). Ctrl-C stops the call
+    (within a fraction of a second) and raises ``KeyboardInterrupt``; an exception raised by
+    `progress` stops it too and propagates.
 
 Returns
 -------
@@ -141,14 +176,16 @@ StaticResult
 Raises
 ------
 ValueError
-    (:class:`dynavar.DynavarError`) for empty, too short, all-NaN, infinite or 2-D data, a
-    rate that is not a finite positive number, or an unknown keyword.
+    (:class:`dynavar.DynavarError`) for empty, too short, all-NaN, infinite or 2-D data
+    (masked entries of a masked array are missing samples; dates, durations, text and ``None``
+    are refused), a rate that is not a finite positive number, an unknown keyword, taus none of
+    which the record can hold, or data that leave no tau with 2 terms.
 """
 
 
 def _make(name: str):
-    def fn(data, rate=1.0, data_type="freq", taus="octave"):
-        return _static(name, data, rate, data_type, taus)
+    def fn(data, rate=1.0, data_type="freq", taus="octave", *, progress=None):
+        return _static(name, data, rate, data_type, taus, progress)
 
     fn.__name__ = fn.__qualname__ = name
     fn.__doc__ = _DOC.format(long=_LONG_NAMES[name].capitalize())
@@ -163,7 +200,7 @@ hdev = _make("hdev")
 ohdev = _make("ohdev")
 
 
-def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=False):
+def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=False, *, progress=None):
     """Total deviation of `data` (Howe 2000; NIST SP 1065 eq. 25).
 
     The angle series is extended by an inverted mirror at both ends and the overlapping Allan
@@ -171,7 +208,7 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
 
     Parameters
     ----------
-    data, rate, data_type, taus
+    data, rate, data_type, taus, progress
         As for :func:`oadev`.
     bias_correction : bool, default False
         Divide TOTVAR by its bias ``1 - a tau/T`` for the noise type identified at each tau
@@ -183,7 +220,7 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
     StaticResult
         With ``alpha`` (the identified noise classes) and ``bias_corrected=True`` when corrected.
     """
-    res = _static("totdev", data, rate, data_type, taus)
+    res = _static("totdev", data, rate, data_type, taus, progress)
     if bias_correction:
         from .confidence import identify_noise, totvar_bias
 

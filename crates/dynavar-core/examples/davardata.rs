@@ -12,7 +12,7 @@ fn main() {
     let ms: Vec<usize> = (0..12).map(|k| 1usize << k).collect();
     common::best("davar from the data", || {
         for _ in 0..4 {
-            std::hint::black_box(evaluate_data(&y, 1.0, DataType::Rate, Estimator::Oadev, &ms, &sch.windows, &|_, _| true).unwrap());
+            std::hint::black_box(evaluate_data(&y, 1.0, DataType::Rate, Estimator::Oadev, &ms, &sch.windows, dynavar_core::Control::none()).unwrap());
         }
     });
 }

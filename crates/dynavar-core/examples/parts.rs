@@ -27,9 +27,9 @@ fn main() {
     }
     best("edges", || {
         let all: Vec<usize> = small.iter().chain(&large).copied().collect();
-        pyramid::total_edges_all(&y, mean, &all, None).iter().map(|s| s.sum).sum::<f64>()
+        pyramid::total_edges_all(&y, mean, &all, None, dynavar_core::Control::none()).iter().map(|s| s.sum).sum::<f64>()
     });
     for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev] {
-        best(&format!("{} total", est.name()), || compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave).map(|o| o.devs.len()).unwrap_or(0));
+        best(&format!("{} total", est.name()), || compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave, dynavar_core::Control::none()).map(|o| o.devs.len()).unwrap_or(0));
     }
 }

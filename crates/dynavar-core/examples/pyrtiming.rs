@@ -19,7 +19,7 @@ fn main() {
     }
     for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev] {
         let t = Instant::now();
-        compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave).unwrap();
+        compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave, dynavar_core::Control::none()).unwrap();
         println!("{} total {:?}", est.name(), t.elapsed());
     }
 }

@@ -21,6 +21,7 @@
 //! estimator on its own; the reference the fast path is tested against.
 
 use crate::dd::{two_sum, Dd};
+use crate::control::Control;
 use crate::error::{CoreError, Result};
 use crate::estimator::{evaluate as evaluate_static, variance_from, Estimator, Prepared};
 use crate::kernels::{d2_squares, d3_squares, total_reflected_fast, Points, SumN, CHUNK};
@@ -364,16 +365,33 @@ fn partition(n: usize, pred: impl Fn(usize) -> bool) -> usize {
     lo
 }
 
-/// Runs `part(range)` on `0..n` split into `batches` consecutive ranges, and `progress` after
-/// each; false from `progress` stops with [`CoreError::Cancelled`].
-fn in_batches(n: usize, batches: usize, step0: usize, total: usize, progress: &dyn Fn(usize, usize) -> bool, part: impl Fn(std::ops::Range<usize>)) -> Result<()> {
-    for k in 0..batches {
-        part(k * n / batches..(k + 1) * n / batches);
-        if !progress(step0 + k + 1, total) {
-            return Err(CoreError::Cancelled);
+/// Runs `item(i)` for `i` in `0..n` in parallel, in runs of `run` consecutive items, each run
+/// counted as done in `ctl`; once `ctl` is cancelled the remaining runs are skipped and the
+/// call returns [`CoreError::Cancelled`].
+fn each_counted(n: usize, run: usize, ctl: &Control, item: impl Fn(usize) + Sync) -> Result<()> {
+    (0..n.div_ceil(run)).into_par_iter().for_each(|k| {
+        if ctl.is_cancelled() {
+            return;
         }
-    }
-    Ok(())
+        let r = k * run..((k + 1) * run).min(n);
+        let len = r.len() as u64;
+        r.for_each(&item);
+        ctl.advance(len);
+    });
+    ctl.check()
+}
+
+/// The surface's arrays (E x T deviations and counts), or `TooLarge` naming their size.
+fn surface_arrays(e: usize, t: usize) -> Result<(Vec<f64>, Vec<u64>)> {
+    let cells = e.checked_mul(t).ok_or_else(|| CoreError::TooLarge { what: format!("a surface of {e} epochs x {t} taus"), bytes: e as u128 * t as u128 * 16, limit: crate::alloc::max_bytes() })?;
+    let what = || format!("a surface of {e} epochs x {t} taus (deviations and counts)");
+    crate::alloc::check(&what, cells as u128, 16)?;
+    // either refusal names the size of both arrays
+    let whole = |e: CoreError| match e {
+        CoreError::TooLarge { what, limit, .. } => CoreError::TooLarge { what, bytes: cells as u128 * 16, limit },
+        other => other,
+    };
+    Ok((crate::alloc::zeroed(cells, &what).map_err(whole)?, crate::alloc::zeroed(cells, &what).map_err(whole)?))
 }
 
 /// One value per worker thread (and one for a caller outside the pool), each on its own cache
@@ -526,7 +544,7 @@ fn surface_gap_free(
     est: Estimator,
     ms: &[usize],
     windows: &[Window],
-    progress: &dyn Fn(usize, usize) -> bool,
+    ctl: &Control,
     devs: &mut [f64],
     ns: &mut [u64],
 ) -> Result<()> {
@@ -565,12 +583,11 @@ fn surface_gap_free(
             Some(*s)
         }))
         .collect();
-    let mut acc_hi = vec![0.0f64; base[t]];
-    // progress after each part (at most one per tau); parts large enough that the threads'
-    // wake-ups between them cost nothing noticeable
-    let batches1 = (tiles / 64).clamp(1, t);
-    let batches3 = (ne / 16384).clamp(1, t);
-    let total = batches1 + batches3;
+    let sums_what = || format!("the block sums of {t} taus over {} points", rec.npts);
+    let mut acc_hi: Vec<f64> = crate::alloc::zeroed(base[t], &sums_what)?;
+    let mut acc_lo: Vec<f64> = crate::alloc::zeroed(base[t], &sums_what)?;
+    // progress: one unit per tile, one per window row
+    ctl.add_total((tiles + ne) as u64);
     let (dp, np) = (Shared::new(devs), Shared::new(ns));
     {
         let block_out = Shared::new(&mut acc_hi);
@@ -595,6 +612,10 @@ fn surface_gap_free(
                 }
             };
             for (ti, &m) in ms.iter().enumerate() {
+                // a tile of many taus is long work: a stop request is looked at every tau
+                if ctl.is_cancelled() {
+                    return;
+                }
                 let hi = c1.min(n_terms[ti]);
                 // two blocks before the tile: a short window's whole range
                 tt.lo = c0.saturating_sub(2 * G) / G * G;
@@ -646,10 +667,9 @@ fn surface_gap_free(
                 });
             }
         };
-        in_batches(tiles, batches1, 0, total, progress, |r| r.into_par_iter().for_each(tile))?;
+        each_counted(tiles, 1, ctl, tile)?;
     }
     // double-double accumulation of each tau's block sums
-    let mut acc_lo = vec![0.0f64; base[t]];
     let mut parts: Vec<(&mut [f64], &mut [f64])> = Vec::with_capacity(t);
     let (mut rest_hi, mut rest_lo) = (&mut acc_hi[..], &mut acc_lo[..]);
     for ti in 0..t {
@@ -676,6 +696,9 @@ fn surface_gap_free(
         let s = span(e);
         let (p0, nw) = (s.0, s.1 - s.0);
         for ti in 0..t {
+            if ctl.is_cancelled() {
+                return;
+            }
             let i = e * t + ti;
             let (mut value, mut count) = (f64::NAN, 0u64);
             if let Some((a, b, blocked)) = range(s, ti) {
@@ -709,7 +732,7 @@ fn surface_gap_free(
             }
         }
     };
-    in_batches(ne, batches3, batches1, total, progress, |r| r.into_par_iter().with_min_len(64).for_each(row))
+    each_counted(ne, 64, ctl, row)
 }
 
 /// Interior terms of a record of `n` points at factor `m`.
@@ -741,10 +764,29 @@ fn check_windows(windows: &[Window], n_in: usize) -> Result<()> {
 /// The fast path from the input samples themselves (rate or angle, sampled at `rate` Hz): for
 /// the overlapping Allan and Hadamard variances of a gap-free record the points are made tile
 /// by tile as the engine needs them (no angle series of the record's length is kept; see
-/// `PointSource`); otherwise the series is prepared and [`evaluate_with`] runs.
-pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
+/// `PointSource`); otherwise the series is prepared and [`evaluate_with`] runs. Data whose
+/// magnitude lies outside the range where every intermediate value is safe are first scaled by
+/// a power of two ([`crate::series::normalised`]: exact), the deviations scaled back.
+///
+/// `ctl` counts the progress (tiles and window rows, or taus) and stops the run with
+/// [`CoreError::Cancelled`] once cancelled; the arrays of the surface are sized first
+/// ([`CoreError::TooLarge`] when they exceed [`crate::alloc::max_bytes`]).
+pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], ctl: &Control) -> Result<DynamicOutput> {
     let tau0 = crate::series::check_rate(rate)?;
     let scan = crate::series::scan_mean(data)?;
+    let (scaled, e) = crate::series::normalised(data, scan);
+    let (data, scan) = if e == 0 { (data, scan) } else { (&scaled[..], crate::series::scan_mean(&scaled)?) };
+    let mut out = evaluate_scanned(data, tau0, scan, dt, est, ms, windows, ctl)?;
+    if e != 0 {
+        for d in &mut out.devs {
+            *d = crate::series::times_pow2(*d, e);
+        }
+    }
+    Ok(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_scanned(data: &[f64], tau0: f64, scan: crate::series::Scan, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], ctl: &Control) -> Result<DynamicOutput> {
     if scan.nan == 0 && matches!(est, Estimator::Oadev | Estimator::Ohdev) {
         check_windows(windows, data.len())?;
         let (src, npts, unit2) = match dt {
@@ -752,27 +794,26 @@ pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: 
             DataType::Angle => (PointSource::Angles(data), data.len(), 1.0 / (tau0 * tau0)),
         };
         let rec = Record { npts, data_type: dt, tau0, unit2, mirror: None };
-        let (t, e) = (ms.len(), windows.len());
-        let (mut devs, mut ns) = (vec![0.0f64; e * t], vec![0u64; e * t]);
-        surface_gap_free(&rec, &src, est, ms, windows, progress, &mut devs, &mut ns)?;
+        let (mut devs, mut ns) = surface_arrays(windows.len(), ms.len())?;
+        surface_gap_free(&rec, &src, est, ms, windows, ctl, &mut devs, &mut ns)?;
         return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * tau0).collect(), devs, ns });
     }
+    // the surface is sized before the series is made
+    crate::alloc::check(&|| format!("a surface of {} epochs x {} taus (deviations and counts)", windows.len(), ms.len()), windows.len() as u128 * ms.len() as u128, 16)?;
     let series = Series::from_scan(data, tau0, dt, scan);
     let raw = (dt == DataType::Rate).then_some(data);
-    evaluate_with(&series, raw, est, ms, windows, progress)
+    evaluate_with(&series, raw, est, ms, windows, ctl)
 }
 
-/// The fast path. `progress(done, total)` is called from the calling thread as the run advances
-/// (after each part of the tile pass and of the window rows, or after each tau on the prefix path);
-/// returning false stops the run with [`CoreError::Cancelled`].
-pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
-    evaluate_with(series, None, est, ms, windows, progress)
+/// The fast path on a prepared series; `ctl` as in [`evaluate_data`].
+pub fn evaluate(series: &Series, est: Estimator, ms: &[usize], windows: &[Window], ctl: &Control) -> Result<DynamicOutput> {
+    evaluate_with(series, None, est, ms, windows, ctl)
 }
 
 /// [`evaluate`], given the rate samples the series was made from (`raw`, for rate data): the
 /// TOTVAR mirror terms then run along them (less the series' offset) instead of a rate array
 /// derived from the points, which saves an array of the record's length.
-pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &[usize], windows: &[Window], progress: &dyn Fn(usize, usize) -> bool) -> Result<DynamicOutput> {
+pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &[usize], windows: &[Window], ctl: &Control) -> Result<DynamicOutput> {
     if let Some(r) = raw {
         if series.data_type != DataType::Rate || r.len() != series.n_input {
             return Err(CoreError::invalid("raw", r.len(), "must be the rate samples the series was made from"));
@@ -783,8 +824,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     let (t, e) = (ms.len(), windows.len());
     // zeroed allocations (pages first touched by the parallel writes); every entry of devs is
     // written below
-    let mut devs = vec![0.0f64; e * t];
-    let mut ns = vec![0u64; e * t];
+    let (mut devs, mut ns) = surface_arrays(e, t)?;
     let (x, third, span) = term_source(est, &prep);
     let gaps = &series.gaps;
     // TOTVAR's mirror terms run along the rates (one array of the record's length)
@@ -794,9 +834,10 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     let strided = matches!(est, Estimator::Adev | Estimator::Hdev);
     if gaps.is_none() && !strided {
         let rec = Record { npts: series.len(), data_type: series.data_type, tau0: series.tau0, unit2: series.unit2, mirror: Some((prep.points(), rates, gaps)) };
-        surface_gap_free(&rec, &PointSource::Series(x), est, ms, windows, progress, &mut devs, &mut ns)?;
+        surface_gap_free(&rec, &PointSource::Series(x), est, ms, windows, ctl, &mut devs, &mut ns)?;
         return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * series.tau0).collect(), devs, ns });
     }
+    ctl.add_total(t as u64);
     // with gaps, or strided: a prefix over every term position, per tau
     let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(e);
     let mut buf = (Vec::new(), Vec::new());
@@ -834,6 +875,9 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                 .for_each(|(ei, ((drow, nrow), &w))| {
                     let (p0, nw) = window_points(w, series.data_type);
                     drow[ti] = f64::NAN;
+                    if ctl.is_cancelled() {
+                        return;
+                    }
                     if m > est.max_m(nw) {
                         return;
                     }
@@ -850,9 +894,8 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                 });
             buf = (pre.hi, pre.lo);
         }
-        if !progress(ti + 1, t) {
-            return Err(CoreError::Cancelled);
-        }
+        ctl.check()?;
+        ctl.advance(1);
     }
     Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * series.tau0).collect(), devs, ns })
 }
@@ -921,7 +964,7 @@ mod tests {
                 let w = &sched.windows[..sched.windows.len().min(200)];
                 for est in Estimator::ALL {
                     let ms = [1usize, 2, 4, 8, 16, 31, 33, 64, 150, 200, 256, 300];
-                    let fast = evaluate(&s, est, &ms, w, &|_, _| true).unwrap();
+                    let fast = evaluate(&s, est, &ms, w, Control::none()).unwrap();
                     let direct = evaluate_direct(y, 2.0, dt, est, &ms, w).unwrap();
                     close(&fast, &direct, 1e-12);
                 }
@@ -949,11 +992,11 @@ mod tests {
         for dt in [DataType::Rate, DataType::Angle] {
             let s = Series::new(&y, 1.0, dt).unwrap();
             for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Tdev, Estimator::Totdev] {
-                let fast = evaluate(&s, est, &ms, &w, &|_, _| true).unwrap();
+                let fast = evaluate(&s, est, &ms, &w, Control::none()).unwrap();
                 let direct = evaluate_direct(&y, 1.0, dt, est, &ms, &w).unwrap();
                 close(&fast, &direct, 1e-12);
                 // from the samples (points made per tile for OADEV and OHDEV)
-                let from_data = evaluate_data(&y, 1.0, dt, est, &ms, &w, &|_, _| true).unwrap();
+                let from_data = evaluate_data(&y, 1.0, dt, est, &ms, &w, Control::none()).unwrap();
                 close(&from_data, &direct, 1e-12);
             }
         }
@@ -971,15 +1014,15 @@ mod tests {
         let ms = [1usize, 5, 64, 700];
         for est in [Estimator::Oadev, Estimator::Ohdev] {
             let s = Series::new(&y, 4.0, DataType::Rate).unwrap();
-            let a = evaluate(&s, est, &ms, &sched.windows, &|_, _| true).unwrap();
-            let b = evaluate_data(&y, 4.0, DataType::Rate, est, &ms, &sched.windows, &|_, _| true).unwrap();
+            let a = evaluate(&s, est, &ms, &sched.windows, Control::none()).unwrap();
+            let b = evaluate_data(&y, 4.0, DataType::Rate, est, &ms, &sched.windows, Control::none()).unwrap();
             close(&a, &b, 1e-12);
         }
         let mut gappy = y.clone();
         gappy[3 * TILE] = f64::NAN;
         let w = &fixed(&gappy, 0, 3000, 501).unwrap().windows;
         let direct = evaluate_direct(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &ms, w).unwrap();
-        let b = evaluate_data(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &ms, w, &|_, _| true).unwrap();
+        let b = evaluate_data(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &ms, w, Control::none()).unwrap();
         close(&b, &direct, 1e-12);
     }
 
@@ -994,7 +1037,7 @@ mod tests {
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let ms = [1usize, 4, 16, 64, 225];
         for est in [Estimator::Totdev, Estimator::Oadev, Estimator::Mdev] {
-            let fast = evaluate(&s, est, &ms, &sched.windows, &|_, _| true).unwrap();
+            let fast = evaluate(&s, est, &ms, &sched.windows, Control::none()).unwrap();
             let direct = evaluate_direct(&y, 1.0, DataType::Rate, est, &ms, &sched.windows).unwrap();
             close(&fast, &direct, 1e-12);
         }
@@ -1006,8 +1049,8 @@ mod tests {
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let sched = fixed(&y, 0, 4000, 250).unwrap();
         let ms = [1usize, 64, 128, 256, 1000];
-        let a = evaluate(&s, Estimator::Totdev, &ms, &sched.windows, &|_, _| true).unwrap();
-        let b = evaluate_with(&s, Some(&y), Estimator::Totdev, &ms, &sched.windows, &|_, _| true).unwrap();
+        let a = evaluate(&s, Estimator::Totdev, &ms, &sched.windows, Control::none()).unwrap();
+        let b = evaluate_with(&s, Some(&y), Estimator::Totdev, &ms, &sched.windows, Control::none()).unwrap();
         close(&a, &b, 1e-12);
         let direct = evaluate_direct(&y, 1.0, DataType::Rate, Estimator::Totdev, &ms, &sched.windows).unwrap();
         close(&b, &direct, 1e-12);
@@ -1018,7 +1061,51 @@ mod tests {
         let y = lcg_normal(2000, 1);
         let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
         let sched = fixed(&y, 0, 500, 50).unwrap();
-        let r = evaluate(&s, Estimator::Oadev, &[1, 2, 4], &sched.windows, &|d, _| d < 2);
-        assert_eq!(r, Err(CoreError::Cancelled));
+        let ctl = Control::new();
+        ctl.cancel();
+        for est in [Estimator::Oadev, Estimator::Totdev, Estimator::Adev] {
+            assert_eq!(evaluate(&s, est, &[1, 2, 4], &sched.windows, &ctl), Err(CoreError::Cancelled));
+            assert_eq!(evaluate_data(&y, 1.0, DataType::Rate, est, &[1, 2, 4], &sched.windows, &ctl), Err(CoreError::Cancelled));
+        }
+        // a run that is not cancelled counts all its work as done
+        let ctl = Control::new();
+        evaluate_data(&y, 1.0, DataType::Rate, Estimator::Oadev, &[1, 2, 4], &sched.windows, &ctl).unwrap();
+        let (done, total) = ctl.progress();
+        assert!(total > 0 && done == total);
+    }
+
+    #[test]
+    fn surface_larger_than_the_limit_is_refused_before_allocation() {
+        // 2^40 cells: beyond any machine, refused with the sizes named (no allocation, no abort)
+        let err = surface_arrays(1 << 20, 1 << 20).unwrap_err();
+        match err {
+            CoreError::TooLarge { what, bytes, .. } => {
+                assert!(what.contains("1048576 epochs x 1048576 taus"), "{what}");
+                assert_eq!(bytes, (1u128 << 40) * 16);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn power_of_two_scaling_is_exact_over_the_whole_range() {
+        // quantised samples (integers), as a sensor's LSB gives them: their multiples by any
+        // power of two down to the subnormal range are exact, and so must the deviations be
+        let y: Vec<f64> = lcg_normal(3000, 9).iter().map(|v| (v * 100.0).round()).collect();
+        let sched = fixed(&y, 0, 700, 111).unwrap();
+        let ms = [1, 2, 4, 8, 16, 32];
+        for est in [Estimator::Oadev, Estimator::Totdev, Estimator::Mdev, Estimator::Hdev] {
+            let base = evaluate_data(&y, 1.0, DataType::Rate, est, &ms, &sched.windows, Control::none()).unwrap();
+            for k in [-1064, -700, -300, 200, 600, 1010] {
+                let c = crate::series::times_pow2(1.0, k);
+                let yc: Vec<f64> = y.iter().map(|v| crate::series::times_pow2(*v, k)).collect();
+                let got = evaluate_data(&yc, 1.0, DataType::Rate, est, &ms, &sched.windows, Control::none()).unwrap();
+                assert_eq!(got.ns, base.ns);
+                for (g, b) in got.devs.iter().zip(&base.devs) {
+                    let want = crate::series::times_pow2(*b, k);
+                    assert!((g - want).abs() <= 1e-12 * want.abs() || (g.is_nan() && b.is_nan()), "{est:?} 2^{k}: {g} vs {want} ({c})");
+                }
+            }
+        }
     }
 }

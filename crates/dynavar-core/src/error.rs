@@ -29,6 +29,27 @@ pub enum CoreError {
     /// The caller asked to stop (progress callback returned false, Ctrl-C).
     #[error("cancelled")]
     Cancelled,
+    /// An allocation sized by the arguments is larger than the limit or than the system gives.
+    #[error("{what} would need {} ({bytes} bytes), {}", human_bytes(*bytes), limit_text(*bytes, *limit))]
+    TooLarge { what: String, bytes: u128, limit: u64 },
+}
+
+/// `bytes` as a short human figure (GB, MB, kB).
+pub fn human_bytes(bytes: u128) -> String {
+    let b = bytes as f64;
+    match b {
+        b if b >= 1e9 => format!("{:.1} GB", b / 1e9),
+        b if b >= 1e6 => format!("{:.1} MB", b / 1e6),
+        b => format!("{:.1} kB", b / 1e3),
+    }
+}
+
+fn limit_text(bytes: u128, limit: u64) -> String {
+    if bytes > limit as u128 {
+        format!("more than the memory limit of {}", human_bytes(limit as u128))
+    } else {
+        "more than the system could allocate".to_string()
+    }
 }
 
 impl CoreError {

@@ -16,6 +16,7 @@
 //! ([`crate::kernels`]); the estimators differ by stride, normalisation and, for TOTVAR, the
 //! reflected terms at both ends.
 
+use crate::control::Control;
 use crate::error::{CoreError, Result};
 use crate::kernels::{allan_sum, hadamard_sum, total_reflected_sum, Points, SumN};
 use crate::series::{DataType, Series};
@@ -193,8 +194,33 @@ pub fn variance_from(est: Estimator, m: usize, tau0: f64, unit2: f64, s: SumN) -
     }
 }
 
+/// Evaluates `est` on a prepared record at the factors `ms`; results with fewer than 2 terms are
+/// dropped (and listed in `dropped`).
+pub fn evaluate(prep: &Prepared<'_>, est: Estimator, ms: &[usize]) -> StaticOutput {
+    evaluate_ctl(prep, est, ms, Control::none()).expect("a control nobody cancels")
+}
+
+/// [`evaluate`] that counts one unit of `ctl`'s progress per factor and stops once `ctl` is
+/// cancelled (each factor is one pass over the record: a check at most that much work apart).
+pub fn evaluate_ctl(prep: &Prepared<'_>, est: Estimator, ms: &[usize], ctl: &Control) -> Result<StaticOutput> {
+    ctl.add_total(ms.len() as u64);
+    let sums: Vec<SumN> = ms
+        .par_iter()
+        .map(|&m| {
+            if ctl.is_cancelled() {
+                return SumN::default();
+            }
+            let s = prep.sum(est, m);
+            ctl.advance(1);
+            s
+        })
+        .collect();
+    ctl.check()?;
+    Ok(StaticOutput::from_sums(est, ms, prep.series.tau0, prep.series.unit2, &sums))
+}
+
 /// Output of a static estimator.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct StaticOutput {
     /// Averaging factors.
     pub m: Vec<usize>,
@@ -204,32 +230,58 @@ pub struct StaticOutput {
     pub devs: Vec<f64>,
     /// Terms behind each value.
     pub ns: Vec<u64>,
+    /// Factors asked for whose values were dropped: fewer than 2 terms free of missing samples.
+    pub dropped: Vec<usize>,
 }
 
-/// Evaluates `est` on a prepared record at the factors `ms`; results with fewer than 2 terms are
-/// dropped.
-pub fn evaluate(prep: &Prepared<'_>, est: Estimator, ms: &[usize]) -> StaticOutput {
-    let sums: Vec<SumN> = ms.par_iter().map(|&m| prep.sum(est, m)).collect();
-    let mut out = StaticOutput { m: vec![], taus: vec![], devs: vec![], ns: vec![] };
-    for (&m, s) in ms.iter().zip(sums) {
-        if s.n < 2 {
-            continue;
+impl StaticOutput {
+    /// Deviations from numerators: one entry per factor with at least 2 terms, the others in
+    /// `dropped`.
+    pub fn from_sums(est: Estimator, ms: &[usize], tau0: f64, unit2: f64, sums: &[SumN]) -> Self {
+        let mut out = StaticOutput::default();
+        for (&m, &s) in ms.iter().zip(sums) {
+            if s.n < 2 {
+                out.dropped.push(m);
+                continue;
+            }
+            out.m.push(m);
+            out.taus.push(m as f64 * tau0);
+            out.devs.push(variance_from(est, m, tau0, unit2, s).sqrt());
+            out.ns.push(s.n);
         }
-        out.m.push(m);
-        out.taus.push(m as f64 * prep.series.tau0);
-        out.devs.push(prep.variance(est, m, s).sqrt());
-        out.ns.push(s.n);
+        out
     }
-    out
+
+    /// Multiplies every deviation by `2^e` (undoing [`crate::series::normalised`]).
+    fn rescaled(mut self, e: i32) -> Self {
+        if e != 0 {
+            for d in &mut self.devs {
+                *d = crate::series::times_pow2(*d, e);
+            }
+        }
+        self
+    }
+}
+
+/// Whether a numerator of the block-sum path is trustworthy as computed: finite (an overflow
+/// anywhere becomes inf or NaN and propagates) and far from the subnormal range (where squares
+/// of tiny differences lose digits or vanish). Otherwise the checked path, which scales the data
+/// by a power of two first, computes it again.
+fn in_range(s: &SumN) -> bool {
+    const LO: f64 = 1.0 / 4.149515568880993e180; // 2^-600
+    const HI: f64 = 4.149515568880993e180; // 2^600
+    s.n < 2 || (s.sum.is_finite() && (LO..=HI).contains(&s.sum))
 }
 
 /// The static estimator `est` on `data` (rate or angle samples at `rate` Hz) at the taus `spec`
 /// names. Gap-free rate data at power-of-two factors (the octave grid) take the block-sum path
-/// of [`crate::pyramid`], which needs no angle series; everything else prepares the exact angle
-/// series and runs the kernels.
-pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec: &TauSpec) -> Result<StaticOutput> {
+/// of [`crate::pyramid`], which needs no angle series; everything else (and any result of that
+/// path that over- or underflowed) prepares the exact angle series, from the data scaled into a
+/// safe range by a power of two ([`crate::series::normalised`]: exact), and runs the kernels.
+/// The work stops with [`CoreError::Cancelled`] once `ctl` is cancelled.
+pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec: &TauSpec, ctl: &Control) -> Result<StaticOutput> {
+    let tau0 = crate::series::check_rate(rate)?;
     if dt == DataType::Rate {
-        let tau0 = crate::series::check_rate(rate)?;
         let n = data.len() + 1;
         let max_m = est.max_m(n);
         let ms = spec.factors(tau0, max_m);
@@ -241,36 +293,38 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
         let offset = data.iter().step_by(stride).sum::<f64>() / picks.max(1) as f64;
         let total = est == Estimator::Totdev;
         let fast = if max_m > 0 && offset.is_finite() && crate::pyramid::applicable(est, &ms) {
-            crate::pyramid::sums_ends(data, offset, est, &ms, total)
+            crate::pyramid::sums_ends(data, offset, est, &ms, total, ctl)
         } else {
             None
         };
+        ctl.check()?;
         if let Some((sums, ends)) = fast {
             let sums: Vec<SumN> = if total {
-                let edges = crate::pyramid::total_edges_all(data, offset, &ms, ends);
+                let edges = crate::pyramid::total_edges_all(data, offset, &ms, ends, ctl);
                 sums.into_iter().zip(edges).map(|(s, r)| SumN { sum: s.sum + r.sum, n: s.n + r.n }).collect()
             } else {
                 sums
             };
-            let mut out = StaticOutput { m: vec![], taus: vec![], devs: vec![], ns: vec![] };
-            for (&m, s) in ms.iter().zip(sums) {
-                if s.n < 2 {
-                    continue;
-                }
-                out.m.push(m);
-                out.taus.push(m as f64 * tau0);
-                out.devs.push(variance_from(est, m, tau0, 1.0, s).sqrt());
-                out.ns.push(s.n);
+            ctl.check()?;
+            if sums.iter().all(in_range) {
+                return Ok(StaticOutput::from_sums(est, &ms, tau0, 1.0, &sums));
             }
-            return Ok(out);
         }
     }
-    let series = Series::new(data, rate, dt)?;
-    compute(&series, est, spec)
+    let scan = crate::series::scan_mean(data)?;
+    let (x, e) = crate::series::normalised(data, scan);
+    let scan = if e == 0 { scan } else { crate::series::scan_mean(&x)? };
+    let series = Series::from_scan(&x, tau0, dt, scan);
+    Ok(compute_ctl(&series, est, spec, ctl)?.rescaled(e))
 }
 
 /// The static estimator `est` on `series` at the taus `spec` names.
 pub fn compute(series: &Series, est: Estimator, spec: &TauSpec) -> Result<StaticOutput> {
+    compute_ctl(series, est, spec, Control::none())
+}
+
+/// [`compute`] under a [`Control`].
+pub fn compute_ctl(series: &Series, est: Estimator, spec: &TauSpec, ctl: &Control) -> Result<StaticOutput> {
     let n = series.len();
     let max_m = est.max_m(n);
     if max_m == 0 {
@@ -282,7 +336,7 @@ pub fn compute(series: &Series, est: Estimator, spec: &TauSpec) -> Result<Static
     }
     let ms = spec.factors(series.tau0, max_m);
     let prep = Prepared::new(series, est.needs_prefix());
-    Ok(evaluate(&prep, est, &ms))
+    evaluate_ctl(&prep, est, &ms, ctl)
 }
 
 #[cfg(test)]
@@ -290,6 +344,44 @@ mod tests {
     use super::*;
     use crate::series::DataType;
     use crate::testutil::{lcg_normal, naive_d2, naive_mod, naive_tot};
+
+    #[test]
+    fn deviations_scale_exactly_with_the_data_over_the_whole_range() {
+        // integer (quantised) samples times any power of two are exact, down to subnormals; the
+        // deviation of the scaled record must be the scaled deviation (block-sum path, exact
+        // path with a gap, angle data)
+        let y: Vec<f64> = lcg_normal(70_001, 5).iter().map(|v| (v * 500.0).round() + 3000.0).collect();
+        let mut gappy = y.clone();
+        gappy[1234] = f64::NAN;
+        for (data, dt) in [(&y, DataType::Rate), (&gappy, DataType::Rate), (&y, DataType::Angle)] {
+            for est in Estimator::ALL {
+                for spec in [TauSpec::Octave, TauSpec::Seconds(vec![3.0, 50.0, 700.0])] {
+                    let base = compute_data(data, 1.0, dt, est, &spec, Control::none()).unwrap();
+                    for k in [-1060, -900, -200, 300, 900, 1000] {
+                        let yc: Vec<f64> = data.iter().map(|v| crate::series::times_pow2(*v, k)).collect();
+                        let got = compute_data(&yc, 1.0, dt, est, &spec, Control::none()).unwrap();
+                        assert_eq!(got.ns, base.ns, "{est:?} {dt:?} 2^{k}");
+                        for (g, b) in got.devs.iter().zip(&base.devs) {
+                            let want = crate::series::times_pow2(*b, k);
+                            assert!((g - want).abs() <= 1e-12 * want, "{est:?} {dt:?} 2^{k}: {g} vs {want}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_cancelled_control_stops_every_path() {
+        let y = lcg_normal(300_000, 2);
+        let ctl = Control::new();
+        ctl.cancel();
+        for est in Estimator::ALL {
+            for spec in [TauSpec::Octave, TauSpec::All] {
+                assert_eq!(compute_data(&y, 1.0, DataType::Rate, est, &spec, &ctl), Err(CoreError::Cancelled), "{est:?}");
+            }
+        }
+    }
 
     #[test]
     fn block_sum_path_equals_exact_path_with_outliers_and_gaps() {
@@ -300,7 +392,7 @@ mod tests {
         y[77_777] = -1e7;
         let series = Series::new(&y, 4.0, DataType::Rate).unwrap();
         for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev, Estimator::Ohdev] {
-            let fast = compute_data(&y, 4.0, DataType::Rate, est, &TauSpec::Octave).unwrap();
+            let fast = compute_data(&y, 4.0, DataType::Rate, est, &TauSpec::Octave, Control::none()).unwrap();
             let exact = compute(&series, est, &TauSpec::Octave).unwrap();
             assert_eq!(fast.m, exact.m);
             assert_eq!(fast.ns, exact.ns);
@@ -310,12 +402,12 @@ mod tests {
         }
         let mut gappy = y.clone();
         gappy[5000] = f64::NAN;
-        let g = compute_data(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave).unwrap();
+        let g = compute_data(&gappy, 4.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave, Control::none()).unwrap();
         let want = compute(&Series::new(&gappy, 4.0, DataType::Rate).unwrap(), Estimator::Oadev, &TauSpec::Octave).unwrap();
         assert_eq!(g, want);
         let mut bad = y;
         bad[90_000] = f64::INFINITY;
-        assert_eq!(compute_data(&bad, 4.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave), Err(CoreError::NonFinite { index: 90_000, value: f64::INFINITY }));
+        assert_eq!(compute_data(&bad, 4.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave, Control::none()), Err(CoreError::NonFinite { index: 90_000, value: f64::INFINITY }));
     }
 
     fn pts(s: &Series) -> Vec<f64> {

@@ -34,6 +34,8 @@ macro_rules! wide_fn {
     };
 }
 
+pub mod alloc;
+pub mod control;
 pub mod dd;
 pub mod dynamic;
 pub mod error;
@@ -49,6 +51,7 @@ pub mod simulate;
 pub mod taus;
 mod testutil;
 
+pub use control::Control;
 pub use error::{CoreError, Result};
 pub use estimator::{compute, compute_data, Estimator, Prepared, StaticOutput};
 pub use series::{DataType, Series};

@@ -24,6 +24,7 @@
 //! Where even B1 has too few points (fewer than 4 averages) the nearest identified factor's class
 //! is used.
 
+use crate::control::Control;
 use crate::estimator::{Estimator, Prepared};
 use crate::series::DataType;
 
@@ -190,18 +191,21 @@ fn b1_id(prep: &Prepared<'_>, z: &[f64], angle: bool, m: usize) -> Option<NoiseI
 /// Identifies the noise class at each factor of `ms` (ascending). `dmax` is 2 for the Allan and
 /// total variances, 3 for the Hadamard variances. `prep` must carry prefix sums.
 pub fn identify(prep: &Prepared<'_>, ms: &[usize], dmax: u32) -> Vec<NoiseId> {
+    identify_ctl(prep, ms, dmax, Control::none()).expect("a control nobody cancels")
+}
+
+/// [`identify`] that counts one unit of `ctl`'s progress per factor and stops with
+/// [`crate::CoreError::Cancelled`] once `ctl` is cancelled (checked before every factor).
+pub fn identify_ctl(prep: &Prepared<'_>, ms: &[usize], dmax: u32, ctl: &Control) -> crate::Result<Vec<NoiseId>> {
     let angle = prep.series.data_type == DataType::Angle;
-    let mut out: Vec<Option<NoiseId>> = ms
-        .iter()
-        .map(|&m| {
-            let z = reduced(prep, m);
-            if z.len() >= 30 {
-                Some(acf_id(z, angle, dmax))
-            } else {
-                b1_id(prep, &z, angle, m)
-            }
-        })
-        .collect();
+    ctl.add_total(ms.len() as u64);
+    let mut out: Vec<Option<NoiseId>> = Vec::with_capacity(ms.len());
+    for &m in ms {
+        ctl.check()?;
+        let z = reduced(prep, m);
+        out.push(if z.len() >= 30 { Some(acf_id(z, angle, dmax)) } else { b1_id(prep, &z, angle, m) });
+        ctl.advance(1);
+    }
     // fill the factors nothing could identify from the nearest identified one
     for i in 0..out.len() {
         if out[i].is_none() {
@@ -213,7 +217,7 @@ pub fn identify(prep: &Prepared<'_>, ms: &[usize], dmax: u32) -> Vec<NoiseId> {
             out[i] = Some(NoiseId { alpha, alpha_est: alpha as f64, method: IdMethod::Nearest });
         }
     }
-    out.into_iter().map(|o| o.expect("filled")).collect()
+    Ok(out.into_iter().map(|o| o.expect("filled")).collect())
 }
 
 #[cfg(test)]

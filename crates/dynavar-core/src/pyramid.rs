@@ -31,6 +31,7 @@
 //! angle-based kernels to about 1e-13 relative (see the tests, with a bias, a drift and an
 //! outlier); the dynamic engine keeps the exact kernels for its interior terms.
 
+use crate::control::Control;
 use crate::dd::{split, two_sum, Dd};
 use crate::estimator::Estimator;
 use crate::kernels::SumN;
@@ -484,7 +485,7 @@ wide_fn!(large_block = large_block_body(z: &[f64], k: Kind, m: usize, a: usize, 
 /// the record from exact terms ([`running_sum_sq_streams`] for the Allan terms of a whole
 /// block, every lane started from its exact term; else [`running_sum_sq`] from the block's first
 /// term), the blocks in the task order `order`.
-fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: TaskOrder) -> Vec<f64> {
+fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: TaskOrder, ctl: &Control) -> Vec<f64> {
     let m_samples = y.len();
     let pd = |b: usize| fp[b * LANES]; // prefix sum at block b
     let s_at = |a: usize, m: usize| fp[(a + m) / FINE].sub(fp[a / FINE]); // S_m(a), a a multiple of FINE
@@ -531,7 +532,7 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: T
             }
         }
     }
-    let values = run_jobs(tasks.len(), &jobs, |t, w| {
+    let values = run_jobs(tasks.len(), &jobs, ctl, |t, w| {
         let (fi, bi) = tasks[t];
         let (m, a) = (ms[fi], bi * BLOCK);
         let cnt = (positions(k, m_samples, m) - a).min(BLOCK);
@@ -558,9 +559,13 @@ fn large_levels(y: &[f64], k: Kind, ms: &[usize], fp: &[Dd], pf: &[Dd], order: T
 /// Runs `f(task, buf)` for the task indices of every job (the jobs in parallel; a job's tasks
 /// in its order on one thread, with one scratch block `buf`) and returns the values by task
 /// index. The jobs choose an order for the caches; what the caller sums afterwards, and in
-/// what order, does not depend on them.
-fn run_jobs(n_tasks: usize, jobs: &[Vec<usize>], f: impl Fn(usize, &mut [f64]) -> f64 + Sync) -> Vec<f64> {
-    let done: Vec<Vec<(usize, f64)>> = jobs.par_iter().map_init(|| vec![0.0f64; BLOCK], |w, job| job.iter().map(|&t| (t, f(t, w))).collect()).collect();
+/// what order, does not depend on them. Once `ctl` is cancelled the remaining tasks are
+/// skipped (their values are 0: the caller checks `ctl` before it uses them).
+fn run_jobs(n_tasks: usize, jobs: &[Vec<usize>], ctl: &Control, f: impl Fn(usize, &mut [f64]) -> f64 + Sync) -> Vec<f64> {
+    let done: Vec<Vec<(usize, f64)>> = jobs
+        .par_iter()
+        .map_init(|| vec![0.0f64; BLOCK], |w, job| job.iter().map(|&t| (t, if ctl.is_cancelled() { 0.0 } else { f(t, w) })).collect())
+        .collect();
     let mut values = vec![0.0f64; n_tasks];
     for (t, v) in done.into_iter().flatten() {
         values[t] = v;
@@ -592,7 +597,7 @@ impl TaskOrder {
 /// `y` without gaps. TOTVAR's result is its interior (Allan) part; the caller adds the
 /// reflected terms.
 pub fn sums(y: &[f64], mean: f64, est: Estimator, ms: &[usize]) -> Option<Vec<SumN>> {
-    sums_ends(y, mean, est, ms, false).map(|r| r.0)
+    sums_ends(y, mean, est, ms, false, Control::none()).map(|r| r.0)
 }
 
 /// Fine block prefix sums from each end of the record: `left[b] = C(b FINE)` with `C(k)` the sum
@@ -608,12 +613,12 @@ pub struct Ends {
 /// `mean` is the constant removed from every sample (any value near the data will do: the
 /// statistics do not see it).
 /// `None` when the record holds a NaN or an infinity (the tile pass notices; nothing else runs).
-pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool) -> Option<(Vec<SumN>, Option<Ends>)> {
-    sums_ends_in(y, mean, est, ms, want_ends, TaskOrder::BEST)
+pub fn sums_ends(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool, ctl: &Control) -> Option<(Vec<SumN>, Option<Ends>)> {
+    sums_ends_in(y, mean, est, ms, want_ends, TaskOrder::BEST, ctl)
 }
 
 /// [`sums_ends`] with the large factors' tasks in the order `order`.
-fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool, order: TaskOrder) -> Option<(Vec<SumN>, Option<Ends>)> {
+fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: bool, order: TaskOrder, ctl: &Control) -> Option<(Vec<SumN>, Option<Ends>)> {
     let k = kind(est);
     let m_samples = y.len();
     let small: Vec<(u32, usize)> = ms
@@ -633,7 +638,7 @@ fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: b
         .map_init(
             || (Vec::with_capacity(TILE + HALO), Vec::with_capacity(TILE + HALO)),
             |(s, t), ti| {
-                if bad.load(std::sync::atomic::Ordering::Relaxed) {
+                if bad.load(std::sync::atomic::Ordering::Relaxed) || ctl.is_cancelled() {
                     return None;
                 }
                 let o = tile(y, mean, ti * TILE, k, &small, top, want_moment, head, s, t);
@@ -675,7 +680,7 @@ fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: b
     }
     let large: Vec<(usize, usize)> = ms.iter().copied().enumerate().filter(|&(_, m)| m > 1 << SMALL_LOG).collect();
     let large_ms: Vec<usize> = large.iter().map(|&(_, m)| m).collect();
-    for (&(idx, m), s) in large.iter().zip(large_levels(y, k, &large_ms, &fp, &pf, order)) {
+    for (&(idx, m), s) in large.iter().zip(large_levels(y, k, &large_ms, &fp, &pf, order, ctl)) {
         result[idx] = SumN { sum: s, n: positions(k, m_samples, m) as u64 };
     }
     let ends = (want_ends && !want_moment).then(|| {
@@ -699,7 +704,7 @@ fn sums_ends_in(y: &[f64], mean: f64, est: Estimator, ms: &[usize], want_ends: b
 
 /// The reflected part of TOTVAR at factor m (both ends), and its term count `2(m-1)`.
 pub fn total_edges(y: &[f64], mean: f64, m: usize) -> SumN {
-    total_edges_all(y, mean, &[m], None)[0]
+    total_edges_all(y, mean, &[m], None, Control::none())[0]
 }
 
 /// Fine block prefix sums `P[b] = C(b FINE)` of one end of the record (`C` counted from that
@@ -801,7 +806,7 @@ fn lane_starts<I: Increments + ?Sized>(on_grid: impl Fn(usize) -> Dd, inc: &I) -
 /// m < BLOCK, from direct double-double sums). When m is a multiple of FINE (and at least BLOCK)
 /// the blocks start at 0 (the term at 0 is exactly zero) and every lane of a whole block starts
 /// from its exact term ([`edge_lanes`]).
-pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -> Vec<SumN> {
+pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>, ctl: &Control) -> Vec<SumN> {
     let n = y.len();
     let ok = |m: usize| m >= 2 && 2 * m <= n;
     let max_m = ms.iter().copied().filter(|&m| ok(m)).max().unwrap_or(0);
@@ -873,7 +878,7 @@ pub fn total_edges_all(y: &[f64], mean: f64, ms: &[usize], ends: Option<Ends>) -
             jobs.push(job);
         }
     }
-    let parts = run_jobs(tasks.len(), &jobs, |t, w| {
+    let parts = run_jobs(tasks.len(), &jobs, ctl, |t, w| {
         let (mi, left, i0, len) = tasks[t];
         let m = ms[mi];
         let term = |i: usize| {
@@ -927,10 +932,10 @@ mod tests {
         let x = crate::kernels::Points { hi: &s.hi, lo: &s.lo };
         let mean = finite_mean(&y);
         let ms = [BLOCK, 2 * BLOCK, 3 * BLOCK, BLOCK + 7, 65_536, 99_000];
-        let got = total_edges_all(&y, mean, &ms, None);
+        let got = total_edges_all(&y, mean, &ms, None, Control::none());
         // the block prefix sums from the interior pass give the same sums
-        let (_, ends) = sums_ends(&y, mean, Estimator::Totdev, &[1, 2], true).unwrap();
-        let via = total_edges_all(&y, mean, &ms, ends);
+        let (_, ends) = sums_ends(&y, mean, Estimator::Totdev, &[1, 2], true, Control::none()).unwrap();
+        let via = total_edges_all(&y, mean, &ms, ends, Control::none());
         for (a, b) in got.iter().zip(&via) {
             assert!((a.sum - b.sum).abs() <= 1e-13 * a.sum, "{} vs {}", a.sum, b.sum);
         }
@@ -968,9 +973,9 @@ mod tests {
         for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev, Estimator::Totdev] {
             let ms: Vec<usize> = ms.iter().copied().filter(|&m| m <= est.max_m(n + 1)).collect();
             assert!(ms.iter().filter(|&&m| m > BLOCK).count() >= 3, "{est:?}: too few large factors");
-            let want = sums_ends_in(&y, mean, est, &ms, false, TaskOrder { group: 1, piece: usize::MAX }).unwrap().0;
+            let want = sums_ends_in(&y, mean, est, &ms, false, TaskOrder { group: 1, piece: usize::MAX }, Control::none()).unwrap().0;
             for order in [TaskOrder::BEST, TaskOrder { group: 2, piece: 3 }, TaskOrder { group: 4, piece: 1 }] {
-                let got = sums_ends_in(&y, mean, est, &ms, false, order).unwrap().0;
+                let got = sums_ends_in(&y, mean, est, &ms, false, order, Control::none()).unwrap().0;
                 for (g, w) in got.iter().zip(&want) {
                     assert_eq!((g.sum.to_bits(), g.n), (w.sum.to_bits(), w.n), "{est:?} group {} piece {}", order.group, order.piece);
                 }

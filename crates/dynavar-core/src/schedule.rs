@@ -53,7 +53,10 @@ pub fn fixed_windows(n: usize, window: usize, hop: usize) -> Result<Vec<Window>>
     if hop == 0 {
         return Err(CoreError::invalid("hop", hop, "must be >= 1"));
     }
-    Ok((0..).map(|e| Window { start: e * hop, len: window }).take_while(|w| w.start + w.len <= n).collect())
+    let count = (n - window) / hop + 1;
+    let mut windows = crate::alloc::with_capacity(count, &|| format!("{count} windows of {window} samples every {hop} (hop={hop})"))?;
+    windows.extend((0..count).map(|e| Window { start: e * hop, len: window }));
+    Ok(windows)
 }
 
 /// The kurtosis `m4/m2^2` of the rate samples of each window (`rates` and `lag` as in
@@ -153,6 +156,10 @@ pub fn adaptive(rates: &[f64], lag: usize, p: &Adaptive) -> Result<Schedule> {
     let c0 = p.initial_window / 2;
     let mut len = p.initial_window;
     let mut mom = SlidingMoments::new(rates);
+    // at most one window per hop: sized (and refused when too large) before the run
+    let most = n / p.hop + 1;
+    let what = || format!("up to {most} windows (hop={})", p.hop);
+    crate::alloc::check(&what, most as u128, std::mem::size_of::<Window>() + 8)?;
     let mut windows = Vec::new();
     let mut kurt = Vec::new();
     for e in 0.. {
@@ -260,10 +267,24 @@ mod tests {
 }
 
 /// The samples whose kurtosis drives the window rule: the rates themselves for rate data, the
-/// first differences for angle data (`lag = 1`: a window of L angle points holds L - 1 of them).
-pub fn kurtosis_input(data: &[f64], dt: crate::series::DataType) -> (std::borrow::Cow<'_, [f64]>, usize) {
-    match dt {
-        crate::series::DataType::Rate => (std::borrow::Cow::Borrowed(data), 0),
-        crate::series::DataType::Angle => (std::borrow::Cow::Owned(data.windows(2).map(|w| w[1] - w[0]).collect()), 1),
-    }
+/// first differences for angle data (`lag = 1`: a window of L angle points holds L - 1 of them),
+/// scaled by a power of two into the safe range when their magnitude lies outside it (the
+/// kurtosis is blind to the scale; its fourth moments are not: see
+/// [`crate::series::normalised`]). Fails on empty, all-NaN or infinite data.
+pub fn kurtosis_input(data: &[f64], dt: crate::series::DataType) -> Result<(std::borrow::Cow<'_, [f64]>, usize)> {
+    use crate::series::{normalised, scan_mean};
+    use std::borrow::Cow;
+    let (x, _) = normalised(data, scan_mean(data)?);
+    Ok(match dt {
+        crate::series::DataType::Rate => (x, 0),
+        crate::series::DataType::Angle => {
+            let d: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
+            // differences of in-range angles may still be far smaller than the angles
+            let (dn, _) = match scan_mean(&d) {
+                Ok(sc) => normalised(&d, sc),
+                Err(_) => (Cow::Borrowed(&d[..]), 0),
+            };
+            (Cow::Owned(dn.into_owned()), 1)
+        }
+    })
 }

@@ -156,22 +156,26 @@ pub fn check_rate(rate: f64) -> Result<f64> {
     Ok(1.0 / rate)
 }
 
-/// What one pass over the input finds: the NaN count and the mean of the finite values.
+/// What one pass over the input finds: the NaN count, the mean and the largest magnitude of
+/// the finite values.
 #[derive(Debug, Clone, Copy)]
 pub struct Scan {
     pub nan: usize,
     pub mean: f64,
+    pub max_abs: f64,
 }
 
 const SCAN_BLOCK: usize = 1 << 16;
 
 /// One block of the scan: its sum of finite values (double-double over 4096-sample runs of
-/// eight plain lanes), the count of finite values, and whether an infinity occurs.
+/// eight plain lanes), the count of finite values, their largest magnitude, and whether an
+/// infinity occurs.
 #[inline(always)]
-fn scan_block_body(data: &[f64]) -> (Dd, usize, bool) {
+fn scan_block_body(data: &[f64]) -> (Dd, usize, bool, f64) {
     let mut total = Dd::ZERO;
     let mut n = 0usize;
     let mut inf = false;
+    let mut most = [0.0f64; 8];
     for run in data.chunks(4096) {
         let mut acc = [0.0f64; 8];
         let mut cnt = [0u32; 8];
@@ -181,25 +185,29 @@ fn scan_block_body(data: &[f64]) -> (Dd, usize, bool) {
             for j in 0..8 {
                 let v = c[j];
                 let ok = !v.is_nan();
+                let a = if ok { v.abs() } else { 0.0 };
                 acc[j] += if ok { v } else { 0.0 };
                 cnt[j] += ok as u32;
-                big[j] |= v.abs() == f64::INFINITY;
+                big[j] |= a == f64::INFINITY;
+                most[j] = if a > most[j] { a } else { most[j] };
             }
         }
         for &v in &run[full..] {
             let ok = !v.is_nan();
+            let a = if ok { v.abs() } else { 0.0 };
             acc[0] += if ok { v } else { 0.0 };
             cnt[0] += ok as u32;
-            big[0] |= v.abs() == f64::INFINITY;
+            big[0] |= a == f64::INFINITY;
+            most[0] = if a > most[0] { a } else { most[0] };
         }
         total.add(((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])));
         n += cnt.iter().map(|&c| c as usize).sum::<usize>();
         inf |= big.iter().any(|&b| b);
     }
-    (total, n, inf)
+    (total, n, inf, most.iter().fold(0.0f64, |a, &b| a.max(b)))
 }
 
-wide_fn!(scan_block = scan_block_body(data: &[f64]) -> (Dd, usize, bool));
+wide_fn!(scan_block = scan_block_body(data: &[f64]) -> (Dd, usize, bool, f64));
 
 /// Scans the data once, in parallel blocks: rejects empty data, infinities (naming the first)
 /// and all-NaN data; counts the NaN and takes the mean of the finite values. Any constant would
@@ -209,7 +217,7 @@ pub fn scan_mean(data: &[f64]) -> Result<Scan> {
     if data.is_empty() {
         return Err(CoreError::TooShort { what: "data".into(), have: 0, need: 2 });
     }
-    let parts: Vec<(Dd, usize, bool)> = if data.len() <= SCAN_BLOCK {
+    let parts: Vec<(Dd, usize, bool, f64)> = if data.len() <= SCAN_BLOCK {
         vec![scan_block(data)]
     } else {
         data.par_chunks(SCAN_BLOCK).map(scan_block).collect()
@@ -224,14 +232,52 @@ pub fn scan_mean(data: &[f64]) -> Result<Scan> {
     }
     let mut total = Dd::ZERO;
     let mut n = 0usize;
-    for (t, c, _) in parts {
+    let mut max_abs = 0.0f64;
+    for (t, c, _, a) in parts {
         total.add_dd(t);
         n += c;
+        max_abs = max_abs.max(a);
     }
     if n == 0 {
         return Err(CoreError::NoFiniteData { len: data.len() });
     }
-    Ok(Scan { nan: data.len() - n, mean: total.value() / n as f64 })
+    Ok(Scan { nan: data.len() - n, mean: total.value() / n as f64, max_abs })
+}
+
+/// Magnitudes of the data inside which no estimator's intermediate value (a sum of squared
+/// differences, a fourth moment of the kurtosis) can overflow or reach the subnormal range:
+/// with `max |x|` in `[2^-128, 2^128]` the smallest non-zero difference is at least
+/// `2^-53 max|x|`, so its fourth power stays above `2^-724`, and the largest sums of fourth
+/// powers of a record of up to 2^64 samples stay below `2^600`.
+const SAFE_LO: f64 = 1.0 / 340282366920938463463374607431768211456.0; // 2^-128
+const SAFE_HI: f64 = 340282366920938463463374607431768211456.0; // 2^128
+
+/// `x * 2^e` in two exact steps (each factor a normal power of two), so that `e` may span the
+/// whole exponent range of f64, subnormals included; exact whenever the result is normal.
+pub fn times_pow2(x: f64, e: i32) -> f64 {
+    let pow2 = |k: i32| f64::from_bits(((k + 1023) as u64) << 52);
+    let a = e / 2;
+    x * pow2(a) * pow2(e - a)
+}
+
+/// The data, scaled by a power of two into the safe range when the largest finite magnitude
+/// (`scan.max_abs`) lies outside it. Returns the data to compute on and the exponent `e` by
+/// which every deviation computed from them is to be multiplied (`dev * 2^e`, see
+/// [`times_pow2`]); `e = 0` and the data borrowed when they are already in range.
+///
+/// Scaling by a power of two changes no significant bit of a normal value, so every statistic
+/// of the scaled data is exactly `2^-e` (or, for a kurtosis, exactly 1) times that of the data:
+/// `dev(2^k x) = 2^k dev(x)` over the whole finite range of f64.
+pub fn normalised(data: &[f64], scan: Scan) -> (std::borrow::Cow<'_, [f64]>, i32) {
+    use rayon::prelude::*;
+    let a = scan.max_abs;
+    if a == 0.0 || (SAFE_LO..=SAFE_HI).contains(&a) {
+        return (std::borrow::Cow::Borrowed(data), 0);
+    }
+    // 2^e <= a < 2^(e+1): the scaled maximum lies in [1, 2)
+    let e = if a.is_normal() { ((a.to_bits() >> 52) & 0x7ff) as i32 - 1023 } else { -1011 - a.to_bits().leading_zeros() as i32 };
+    let scaled: Vec<f64> = data.par_iter().with_min_len(1 << 14).map(|&v| times_pow2(v, -e)).collect();
+    (std::borrow::Cow::Owned(scaled), e)
 }
 
 /// Mean of the finite values (0 if there are none).
@@ -330,7 +376,7 @@ impl Series {
     }
 
     /// [`Series::new`] for data already checked by [`scan_mean`] (`found`), at `tau0` seconds.
-    pub(crate) fn from_scan(data: &[f64], tau0: f64, data_type: DataType, found: Scan) -> Self {
+    pub fn from_scan(data: &[f64], tau0: f64, data_type: DataType, found: Scan) -> Self {
         match data_type {
             DataType::Rate => Self::from_rate(data, tau0, found),
             DataType::Angle => Self::from_angle(data, tau0, found.nan),
@@ -339,7 +385,7 @@ impl Series {
 
     fn from_rate(y: &[f64], tau0: f64, found: Scan) -> Self {
         let m = y.len();
-        let Scan { nan, mean } = found;
+        let Scan { nan, mean, .. } = found;
         if nan == 0 && m > PREFIX_CHUNK {
             let (hi, lo) = angle_parallel(y, mean);
             return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean };

@@ -6,10 +6,9 @@
 //! into the interpreter.
 
 use dynavar_core::dynamic::{evaluate_data, evaluate_direct, DynamicOutput};
-use dynavar_core::noise_id::identify;
+use dynavar_core::noise_id::identify_ctl;
 use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed_windows, kurtosis_input, window_kurtosis, Adaptive, Schedule, Window};
-use std::sync::Mutex;
-use dynavar_core::{CoreError, DataType, Estimator, Prepared, Series, TauSpec};
+use dynavar_core::{Control, CoreError, DataType, Estimator, Prepared, Series, TauSpec};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
@@ -21,6 +20,7 @@ create_exception!(_core, InvalidArgumentError, DynavarError, "An argument has a 
 create_exception!(_core, NonFiniteError, DynavarError, "The data hold an infinite value.");
 create_exception!(_core, TooShortError, DynavarError, "The data are too short for what was asked.");
 create_exception!(_core, NoFiniteDataError, DynavarError, "The data hold no finite sample.");
+create_exception!(_core, TooLargeError, DynavarError, "The result or a working array would exceed the memory limit (dynavar.set_memory_limit).");
 create_exception!(_core, InternalError, PyRuntimeError, "A bug in dynavar's core; please report it.");
 
 /// Newtype so that the binding can own the conversion of core errors.
@@ -41,13 +41,79 @@ impl From<PyCoreError> for PyErr {
             CoreError::TooShort { .. } => TooShortError::new_err(msg),
             CoreError::NoFiniteData { .. } => NoFiniteDataError::new_err(msg),
             CoreError::Cancelled => PyKeyboardInterrupt::new_err(msg),
+            CoreError::TooLarge { .. } => TooLargeError::new_err(msg),
         }
     }
 }
 
 /// Runs a core call without the GIL and with panics caught.
 fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, CoreError> + Send) -> PyResult<T> {
-    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
+    panic_to_py(py.detach(|| catch_unwind(AssertUnwindSafe(f))))
+}
+
+/// Runs a long core call on a worker thread while the calling thread, without the GIL between
+/// looks, waits for it: every 50 ms it checks for Ctrl-C (and any other pending signal) and, at
+/// most every 0.25 s, calls `progress(done, total)` with the core's counts (once more with
+/// `done == total` at the end). A signal or an exception from `progress` cancels the core's
+/// [`Control`]; the work stops at its next check (a few milliseconds of work apart) and the
+/// exception is raised. Panics are caught as in [`run`].
+fn run_ctl<T: Send>(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, f: impl FnOnce(&Control) -> Result<T, CoreError> + Send) -> PyResult<T> {
+    use std::time::{Duration, Instant};
+    let ctl = Control::new();
+    let mut raised: Option<PyErr> = None;
+    // the worker's "finished" flag, and the condition the calling thread waits on
+    let finished = (std::sync::Mutex::new(false), std::sync::Condvar::new());
+    let outcome = std::thread::scope(|s| {
+        let worker = s.spawn(|| {
+            let r = catch_unwind(AssertUnwindSafe(|| f(&ctl)));
+            *finished.0.lock().unwrap_or_else(|p| p.into_inner()) = true;
+            finished.1.notify_all();
+            r
+        });
+        let mut ticked = Instant::now();
+        loop {
+            let done = py.detach(|| {
+                let g = finished.0.lock().unwrap_or_else(|p| p.into_inner());
+                let (g, _) = finished.1.wait_timeout_while(g, Duration::from_millis(50), |f| !*f).unwrap_or_else(|p| p.into_inner());
+                *g
+            });
+            if done {
+                break;
+            }
+            if raised.is_some() {
+                continue;
+            }
+            let looked = py.check_signals().and_then(|_| match progress {
+                Some(cb) if ticked.elapsed() >= Duration::from_millis(250) => {
+                    ticked = Instant::now();
+                    cb.call1(ctl.progress()).map(|_| ())
+                }
+                _ => Ok(()),
+            });
+            if let Err(e) = looked {
+                raised = Some(e);
+                ctl.cancel();
+            }
+        }
+        worker.join()
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    let out = match outcome {
+        Ok(r) => r,
+        Err(payload) => Err(payload),
+    };
+    let v = panic_to_py(out)?;
+    if let Some(cb) = progress {
+        let (_, total) = ctl.progress();
+        cb.call1((total, total))?;
+    }
+    Ok(v)
+}
+
+fn panic_to_py<T>(r: std::thread::Result<Result<T, CoreError>>) -> PyResult<T> {
+    match r {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(PyCoreError(e).into()),
         Err(payload) => {
@@ -72,10 +138,11 @@ fn tau_spec(kind: Option<&str>, seconds: Option<Vec<f64>>) -> Result<TauSpec, Co
 type F64Array<'py> = Bound<'py, PyArray1<f64>>;
 type U64Array<'py> = Bound<'py, PyArray1<u64>>;
 
-/// static_dev(data, rate, data_type, estimator, taus_kind=None, taus_seconds=None)
-/// -> (m, taus, devs, ns)
+/// static_dev(data, rate, data_type, estimator, taus_kind=None, taus_seconds=None, progress=None)
+/// -> (m, taus, devs, ns, dropped m)
 #[pyfunction]
-#[pyo3(signature = (data, rate, data_type, estimator, taus_kind=None, taus_seconds=None))]
+#[pyo3(signature = (data, rate, data_type, estimator, taus_kind=None, taus_seconds=None, progress=None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn static_dev<'py>(
     py: Python<'py>,
     data: PyReadonlyArray1<'py, f64>,
@@ -84,16 +151,30 @@ fn static_dev<'py>(
     estimator: &str,
     taus_kind: Option<&str>,
     taus_seconds: Option<Vec<f64>>,
-) -> PyResult<(U64Array<'py>, F64Array<'py>, F64Array<'py>, U64Array<'py>)> {
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<(U64Array<'py>, F64Array<'py>, F64Array<'py>, U64Array<'py>, U64Array<'py>)> {
     let x = data.as_slice()?;
-    let out = run(py, || {
+    let out = run_ctl(py, progress.as_ref(), |ctl| {
         let dt = DataType::parse(data_type)?;
         let est = Estimator::parse(estimator)?;
         let spec = tau_spec(taus_kind, taus_seconds)?;
-        dynavar_core::compute_data(x, rate, dt, est, &spec)
+        dynavar_core::compute_data(x, rate, dt, est, &spec, ctl)
     })?;
-    let m: Vec<u64> = out.m.iter().map(|&v| v as u64).collect();
-    Ok((m.into_pyarray(py), out.taus.into_pyarray(py), out.devs.into_pyarray(py), out.ns.into_pyarray(py)))
+    let as_u64 = |v: &[usize]| v.iter().map(|&v| v as u64).collect::<Vec<u64>>();
+    let (m, dropped) = (as_u64(&out.m), as_u64(&out.dropped));
+    Ok((m.into_pyarray(py), out.taus.into_pyarray(py), out.devs.into_pyarray(py), out.ns.into_pyarray(py), dropped.into_pyarray(py)))
+}
+
+/// set_memory_limit(bytes): the largest single allocation the core makes on a caller's behalf.
+#[pyfunction]
+fn set_memory_limit(bytes: u64) {
+    dynavar_core::alloc::set_max_bytes(bytes);
+}
+
+/// memory_limit() -> bytes
+#[pyfunction]
+fn memory_limit() -> u64 {
+    dynavar_core::alloc::max_bytes()
 }
 
 /// noise_id(data, rate, data_type, ms, dmax) -> (alpha, alpha_est, method)
@@ -107,9 +188,14 @@ fn noise_id<'py>(
     dmax: u32,
 ) -> PyResult<(I64Array<'py>, F64Array<'py>, Vec<&'static str>)> {
     let x = data.as_slice()?;
-    let ids = run(py, || {
+    let ids = run_ctl(py, None, |ctl| {
         let dt = DataType::parse(data_type)?;
-        let series = Series::new(x, rate, dt)?;
+        let tau0 = dynavar_core::series::check_rate(rate)?;
+        let scan = dynavar_core::series::scan_mean(x)?;
+        // the classes are blind to the scale; the sums of squares behind them are not
+        let (x, e) = dynavar_core::series::normalised(x, scan);
+        let scan = if e == 0 { scan } else { dynavar_core::series::scan_mean(&x)? };
+        let series = Series::from_scan(&x, tau0, dt, scan);
         for &m in &ms {
             if m == 0 || m >= series.len() {
                 return Err(CoreError::InvalidArgument {
@@ -120,7 +206,7 @@ fn noise_id<'py>(
             }
         }
         let prep = Prepared::new(&series, true);
-        Ok(identify(&prep, &ms, dmax))
+        identify_ctl(&prep, &ms, dmax, ctl)
     })?;
     let alpha: Vec<i64> = ids.iter().map(|i| i.alpha as i64).collect();
     let est: Vec<f64> = ids.iter().map(|i| i.alpha_est).collect();
@@ -152,7 +238,7 @@ fn schedule_call<'py>(
     let x = data.as_slice()?;
     let s = run(py, || {
         let dt = DataType::parse(data_type)?;
-        let (r, lag) = kurtosis_input(x, dt);
+        let (r, lag) = kurtosis_input(x, dt)?;
         build(&r, lag)
     })?;
     Ok(schedule_out(py, s))
@@ -179,7 +265,7 @@ fn window_kurtosis_of<'py>(
     let k = run(py, || {
         let dt = DataType::parse(data_type)?;
         let windows = windows_of(s, l)?;
-        let (r, lag) = kurtosis_input(x, dt);
+        let (r, lag) = kurtosis_input(x, dt)?;
         window_kurtosis(&r, lag, &windows)
     })?;
     Ok(k.into_pyarray(py))
@@ -211,7 +297,7 @@ fn auto_threshold(py: Python<'_>, data: PyReadonlyArray1<'_, f64>, data_type: &s
     let x = data.as_slice()?;
     run(py, || {
         let dt = DataType::parse(data_type)?;
-        let (r, _) = kurtosis_input(x, dt);
+        let (r, _) = kurtosis_input(x, dt)?;
         core_auto_threshold(&r, max_window, span)
     })
 }
@@ -271,42 +357,21 @@ fn dynamic_eval<'py>(
     start: PyReadonlyArray1<'py, i64>,
     length: PyReadonlyArray1<'py, i64>,
     ms: Vec<usize>,
-    progress: Option<Py<PyAny>>,
+    progress: Option<Bound<'py, PyAny>>,
     direct: bool,
 ) -> PyResult<(F64Array<'py>, F64Array<'py>, I64Array<'py>)> {
     let x = data.as_slice()?;
     let (st, ln) = (start.as_slice()?, length.as_slice()?);
-    let raised: Mutex<Option<PyErr>> = Mutex::new(None);
-    let result = run(py, || {
+    let out = run_ctl(py, progress.as_ref(), |ctl| {
         let dt = DataType::parse(data_type)?;
         let est = Estimator::parse(estimator)?;
         let windows = windows_of(st, ln)?;
         if direct {
             return evaluate_direct(x, rate, dt, est, &ms, &windows);
         }
-        // called from this thread between parts of the run: report progress and notice Ctrl-C
-        let tick = |done: usize, total: usize| -> bool {
-            Python::attach(|py| {
-                let r = match &progress {
-                    Some(cb) => cb.call1(py, (done, total)).map(|_| ()),
-                    None => Ok(()),
-                }
-                .and_then(|_| py.check_signals());
-                match r {
-                    Ok(()) => true,
-                    Err(e) => {
-                        *raised.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
-                        false
-                    }
-                }
-            })
-        };
-        evaluate_data(x, rate, dt, est, &ms, &windows, &tick)
-    });
-    if let Some(e) = raised.into_inner().unwrap_or_else(|p| p.into_inner()) {
-        return Err(e);
-    }
-    Ok(surface(py, result?))
+        evaluate_data(x, rate, dt, est, &ms, &windows, ctl)
+    })?;
+    Ok(surface(py, out))
 }
 
 /// simulate(kind, n, std, seed, tc=0.0, tau0=1.0) -> samples
@@ -356,6 +421,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(max_m, m)?)?;
     m.add_function(wrap_pyfunction!(dynamic_eval, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(set_memory_limit, m)?)?;
+    m.add_function(wrap_pyfunction!(memory_limit, m)?)?;
+    m.add("TooLargeError", py.get_type::<TooLargeError>())?;
     m.add("DynavarError", py.get_type::<DynavarError>())?;
     m.add("InvalidArgumentError", py.get_type::<InvalidArgumentError>())?;
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
