@@ -251,6 +251,14 @@ class Confidence:
     level: float
 
 
+def scale_devs(devs, factor) -> np.ndarray:
+    """``devs * factor`` rounded once, even where `devs` are subnormal (a record scaled near the
+    bottom of the float range): the product is formed on the mantissas and the exponents put
+    back exactly."""
+    mant, exp = np.frexp(np.asarray(devs, dtype=float))
+    return np.ldexp(mant * factor, exp)
+
+
 def check_level(level) -> float:
     """A confidence level strictly between 0 and 1."""
     if isinstance(level, bool) or not isinstance(level, (int, float, np.floating)) or not 0 < level < 1:
@@ -265,8 +273,8 @@ def interval(devs, edf_values, level: float):
     # scipy.stats is imported here, not with the package (it takes most of the import time)
     from scipy.stats import chi2
 
-    lo = devs * np.sqrt(e / chi2.ppf((1 + level) / 2, e))
-    hi = devs * np.sqrt(e / chi2.ppf((1 - level) / 2, e))
+    lo = scale_devs(devs, np.sqrt(e / chi2.ppf((1 + level) / 2, e)))
+    hi = scale_devs(devs, np.sqrt(e / chi2.ppf((1 - level) / 2, e)))
     return lo, hi
 
 

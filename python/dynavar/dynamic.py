@@ -220,7 +220,7 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
     if bias_correction:
         if estimator != "totdev":
             raise InvalidArgumentError(f"bias_correction=True applies to estimator='totdev', not {estimator!r}")
-        from .confidence import identify_noise, totvar_bias
+        from .confidence import identify_noise, scale_devs, totvar_bias
         from .static import totdev
 
         whole = totdev(arr, rate=rate, data_type=dt, taus=t)
@@ -228,7 +228,7 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
         alpha[np.isin(ms, whole.m)] = identify_noise(whole)[np.isin(whole.m, ms)]
         T = length / rate
         bias = np.array([totvar_bias(alpha, t, Te) for Te in T])
-        res.devs = res.devs / np.sqrt(bias)
+        res.devs = scale_devs(res.devs, 1.0 / np.sqrt(bias))
         res.bias_corrected = True
         res.params["bias_alpha"] = alpha.tolist()
     return res

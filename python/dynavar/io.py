@@ -190,14 +190,16 @@ def read_npy(path) -> Record:
     path = pathlib.Path(path)
     try:
         arr = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
-        _fail(path, f"is not a readable .npy array ({exc})")
+    except Exception as exc:  # a damaged header raises SyntaxError, TokenError, ... from numpy's parser
+        _fail(path, f"is not a readable .npy array ({type(exc).__name__}: {exc})")
     if arr.dtype.kind not in "fiu":
         _fail(path, f"holds {arr.dtype} values, not numbers")
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2:
         _fail(path, f"must be 1-D (one axis) or 2-D (samples x axes), got shape {arr.shape}")
+    if arr.size == 0:
+        _fail(path, f"holds no samples (shape {arr.shape})")
     arr = arr.astype(float)
     if np.isinf(arr).any():
         i, j = np.argwhere(np.isinf(arr))[0]
@@ -215,6 +217,8 @@ def read_parquet(path, time_column=None) -> Record:
         table = pq.read_table(path)
     except Exception as exc:  # pyarrow raises several types
         _fail(path, f"is not a readable Parquet file ({exc})")
+    if table.num_rows == 0:
+        _fail(path, f"holds no rows (columns {table.column_names})")
     cols = {}
     for name in table.column_names:
         col = table.column(name)
@@ -230,6 +234,8 @@ def read_parquet(path, time_column=None) -> Record:
         if tname not in cols:
             _fail(path, f"no time column {tname!r}; columns are {list(cols)}")
         rate = rate_from_times(cols.pop(tname), path, f"time column {tname!r}")
+        if not cols:
+            _fail(path, f"holds only the time column {tname!r}, no samples")
     for name, v in cols.items():
         if np.isinf(v).any():
             _fail(path, f"infinite value in column {name!r} at row {int(np.argmax(np.isinf(v)))}")

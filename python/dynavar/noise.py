@@ -186,11 +186,11 @@ def fit_coefficients(taus, devs, edf, terms: str = TERMS):
     coef = {k: np.zeros(E) for k in TERMS}
     sd = {k: np.full(E, np.nan) for k in TERMS}
     for j, k in enumerate(terms):
-        back = 2.0 ** (ed + _TAU_POWER[k] * et)
+        back = int(ed + _TAU_POWER[k] * et)  # et is even: an integer exponent
         root = np.sqrt(c[:, j])
-        coef[k] = root * back
+        coef[k] = np.ldexp(root, back)
         with np.errstate(divide="ignore", invalid="ignore"):
-            sd[k] = np.where(act[:, j] & (c[:, j] > 0), sdc[:, j] / (2 * root), np.nan) * back
+            sd[k] = np.ldexp(np.where(act[:, j] & (c[:, j] > 0), sdc[:, j] / (2 * root), np.nan), back)
     return coef, sd
 
 

@@ -222,11 +222,11 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
     """
     res = _static("totdev", data, rate, data_type, taus, progress)
     if bias_correction:
-        from .confidence import identify_noise, totvar_bias
+        from .confidence import identify_noise, scale_devs, totvar_bias
 
         alpha = identify_noise(res)
         bias = totvar_bias(alpha, res.taus, res.record_seconds)
-        res.devs = res.devs / np.sqrt(bias)
+        res.devs = scale_devs(res.devs, 1.0 / np.sqrt(bias))
         res.errs = res.devs / np.sqrt(res.ns)
         res.alpha = alpha
         res.bias_corrected = True

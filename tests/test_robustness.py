@@ -1,0 +1,394 @@
+"""Hostile arguments: no crash, no silent wrong number (the error contract of the README).
+
+Each group matches one part of the contract: sized allocations, the range of the data, the
+validation of fit_noise and confidence, odd array types, huge integers, interruption and
+progress, and explicit empty results.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+import dynavar
+
+STATIC = ["adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev"]
+
+
+# --- 1. allocations sized by the arguments ------------------------------------------------
+
+
+def test_a_surface_too_large_for_the_machine_is_an_error_not_an_abort():
+    # the case that aborted the interpreter (36 GB surface): run in a child so an abort would
+    # show as its exit status rather than end the test session
+    code = textwrap.dedent(
+        """
+        import numpy as np, dynavar
+        y = np.random.default_rng(0).standard_normal(10**6)
+        try:
+            dynavar.kdtvar(y, min_window=10000, max_window=100000, hop=10, taus="all", estimator="oadev", threshold=3.3)
+        except dynavar.TooLargeError as e:
+            print("REFUSED", e)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    line = out.stdout.strip()
+    assert line.startswith("REFUSED"), line
+    # names the arguments, the shape and the bytes
+    assert "hop=10" in line and "taus='all'" in line and "epochs x" in line and "GB" in line
+    assert isinstance(dynavar.TooLargeError("x"), dynavar.DynavarError)
+
+
+def test_memory_limit_is_applied_and_restored():
+    y = np.random.default_rng(1).standard_normal(20000)
+    default = dynavar.memory_limit()
+    assert default > 2**20
+    try:
+        dynavar.set_memory_limit(100_000)
+        assert dynavar.memory_limit() == 100_000
+        # (20000 - 1000)/5 + 1 = 3801 epochs x 8 taus x 16 bytes = 486 kB > 100 kB
+        with pytest.raises(dynavar.TooLargeError, match=r"3801 epochs x 8 taus.*memory limit of 100\.0 kB"):
+            dynavar.davar(y, window=1000, hop=5)
+        # a smaller request still runs
+        r = dynavar.davar(y, window=1000, hop=500)
+        assert r.devs.shape == (39, 8)
+        with pytest.raises(dynavar.InvalidArgumentError):
+            dynavar.set_memory_limit(0)
+    finally:
+        dynavar.set_memory_limit(None)
+    assert dynavar.memory_limit() == default
+
+
+# --- 2. the whole finite range of the data -------------------------------------------------
+
+
+def _quantised(n, seed):
+    # integer samples (a sensor's LSB steps) with a bias: their products with any power of two
+    # are exact down to the subnormal range, so the exact answer is known
+    return np.round(np.random.default_rng(seed).standard_normal(n) * 300.0) + 1000.0
+
+
+@pytest.mark.parametrize("est", STATIC)
+@pytest.mark.parametrize("k", [-1062, -1000, -600, -130, 130, 600, 1000, 1010])
+def test_static_deviation_scales_exactly_by_powers_of_two(est, k):
+    y = _quantised(5000, 3)
+    assert np.all(np.isfinite(np.ldexp(y, k)))
+    base = getattr(dynavar, est)(y, taus="octave")
+    got = getattr(dynavar, est)(np.ldexp(y, k), taus="octave")
+    np.testing.assert_array_equal(got.ns, base.ns)
+    np.testing.assert_allclose(got.devs, np.ldexp(base.devs, k), rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("c", [1e-300, 1e-200, 1e155, 1e200, 1e300])
+def test_extreme_scales_match_the_scaled_deviation(c):
+    # normal-range products c*y carry only the input's rounding (1e-16)
+    y = np.random.default_rng(4).standard_normal(3000)
+    for est in STATIC:
+        base = getattr(dynavar, est)(y)
+        got = getattr(dynavar, est)(c * y)
+        assert np.all(np.isfinite(got.devs)) and np.all(got.devs > 0), est
+        np.testing.assert_allclose(got.devs / c, base.devs, rtol=1e-12, err_msg=est)
+
+
+@pytest.mark.parametrize("k", [-1000, -700, 700, 1010])
+def test_dynamic_kurtosis_ci_and_fit_scale_with_the_data(k):
+    # (k keeps the results normal numbers: a deviation that is itself subnormal carries only
+    # the few bits the format has there, and a second operation on it, such as the bias
+    # correction, rounds again)
+    y = _quantised(6000, 5)
+    yk = np.ldexp(y, k)
+    for run in (
+        lambda d: dynavar.davar(d, window=1000, hop=250),
+        lambda d: dynavar.kdtvar(d, min_window=400, max_window=1200, hop=200, threshold=3.3),
+    ):
+        a, b = run(y), run(yk)
+        np.testing.assert_array_equal(a.start, b.start)
+        np.testing.assert_array_equal(a.length, b.length)
+        np.testing.assert_allclose(b.kurtosis, a.kurtosis, rtol=1e-12)
+        np.testing.assert_allclose(b.devs, np.ldexp(a.devs, k), rtol=1e-12)
+    # bias-corrected TOTDEV (noise identification), confidence and the IEEE-952 fit
+    a, b = dynavar.totdev(y, bias_correction=True), dynavar.totdev(yk, bias_correction=True)
+    np.testing.assert_array_equal(a.alpha, b.alpha)
+    np.testing.assert_allclose(b.devs, np.ldexp(a.devs, k), rtol=1e-12)
+    ca, cb = dynavar.confidence(a), dynavar.confidence(b)
+    np.testing.assert_allclose(cb.lo, np.ldexp(ca.lo, k), rtol=1e-12)
+    np.testing.assert_allclose(cb.hi, np.ldexp(ca.hi, k), rtol=1e-12)
+    fa = dynavar.fit_noise(dynavar.oadev(y), units="1")
+    fb = dynavar.fit_noise(dynavar.oadev(yk), units="1")
+    for term in "QNBKR":
+        np.testing.assert_allclose(getattr(fb, term), np.ldexp(getattr(fa, term), k), rtol=1e-9, err_msg=term)
+
+
+def test_subnormal_record_is_not_reported_as_zero():
+    y = np.ldexp(_quantised(4000, 6), -1070)  # every sample subnormal
+    assert np.all(np.abs(y[y != 0]) < np.finfo(float).tiny)
+    for est in STATIC:
+        r = getattr(dynavar, est)(y)
+        assert np.all(r.devs > 0), est
+
+
+# --- 3. fit_noise and confidence validate ---------------------------------------------------
+
+TAUS = np.array([1.0, 2.0, 4.0, 8.0])
+DEVS = np.array([1.0, 0.7, 0.5, 0.36])
+
+
+@pytest.mark.parametrize(
+    "args, kwargs, pattern",
+    [
+        ((TAUS, [1.0, np.nan, 0.5, 0.3]), {}, r"devs\[1\]=nan must be finite and > 0"),
+        ((TAUS, [1.0, np.inf, 0.5, 0.3]), {}, r"devs\[1\]=inf"),
+        ((TAUS, [1.0, 0.0, 0.5, 0.3]), {}, r"devs\[1\]=0.0"),
+        ((TAUS, [1.0, -0.7, 0.5, 0.3]), {}, r"devs\[1\]=-0.7"),
+        (([1.0, 2.0, 1e300, 4.0], DEVS), {}, r"taus span 300 decades"),
+        (([1.0, -2.0, 3.0, 4.0], DEVS), {}, r"taus\[1\]=-2.0"),
+        ((TAUS, DEVS), {"edf": [3.0, -1.0, 2.0, 2.0]}, r"edf\[1\]=-1.0 must be finite and > 0"),
+        ((TAUS, DEVS), {"edf": [3.0, 2.0]}, r"edf must have one value per tau"),
+        ((TAUS, DEVS[:3]), {}, r"same length"),
+        ((TAUS, DEVS), {"alpha": 0}, r"alpha applies to a result"),
+        ((None, DEVS), {}, r"res must be a result"),
+        (([], []), {}, r"taus is empty"),
+    ],
+)
+def test_fit_noise_refuses_bad_curves(args, kwargs, pattern):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # refused before any warning about the weights
+        with pytest.raises(dynavar.DynavarError, match=pattern):
+            dynavar.fit_noise(*args, **kwargs)
+
+
+@pytest.mark.parametrize("alpha, pattern", [(7, r"alpha=7 is not a noise class in -2\.\.2"), (-3, r"alpha=-3"), ([0, 0], r"alpha has 2 entries"),
+                                            ("white", r"must be an integer noise class"), (0.5, r"must be an integer")])
+def test_alpha_is_checked_everywhere(alpha, pattern):
+    y = np.random.default_rng(7).standard_normal(4000)
+    res = dynavar.oadev(y)
+    with pytest.raises(dynavar.DynavarError, match=pattern):
+        dynavar.confidence(res, alpha=alpha)
+    with pytest.raises(dynavar.DynavarError, match=pattern):
+        dynavar.fit_noise(res, alpha=alpha, units="1")
+    r = dynavar.davar(y, window=1000, hop=500)
+    with pytest.raises(dynavar.DynavarError, match=pattern):
+        r.fit_noise(alpha=alpha, units="1")
+
+
+def test_hadamard_takes_the_wider_noise_range():
+    y = np.random.default_rng(8).standard_normal(4000)
+    ci = dynavar.confidence(dynavar.ohdev(y), alpha=-4)
+    assert np.all(ci.edf > 0)
+    with pytest.raises(dynavar.DynavarError, match=r"-5 is not a noise class in -4\.\.2"):
+        dynavar.confidence(dynavar.ohdev(y), alpha=-5)
+
+
+@pytest.mark.parametrize("res", [None, "oadev", (1, 2, 3, 4), {"taus": [1]}])
+def test_confidence_refuses_what_is_not_a_static_result(res):
+    with pytest.raises(dynavar.DynavarError, match="res must be a result"):
+        dynavar.confidence(res)
+
+
+def test_confidence_of_a_dynamic_result_points_to_its_method():
+    r = dynavar.davar(np.random.default_rng(9).standard_normal(3000), window=1000)
+    with pytest.raises(dynavar.DynavarError, match=r"r\.confidence\(level\)"):
+        dynavar.confidence(r)
+    lo, hi = r.confidence(0.9)
+    assert np.all((lo <= r.devs) | np.isnan(r.devs))
+
+
+@pytest.mark.parametrize("level", [0, 1, 1.5, -0.1, True, "high", float("nan")])
+def test_confidence_level_is_checked(level):
+    res = dynavar.oadev(np.random.default_rng(10).standard_normal(1000))
+    with pytest.raises(dynavar.DynavarError, match="level="):
+        dynavar.confidence(res, level=level)
+
+
+# --- 4. masked arrays and odd dtypes ---------------------------------------------------------
+
+
+def test_masked_samples_are_missing_samples():
+    y = np.random.default_rng(11).standard_normal(10000)
+    m = np.ma.masked_array(y.copy(), mask=np.zeros(y.size, bool))
+    m[5] = 1e9
+    m[5] = np.ma.masked
+    m[7000:7010] = np.ma.masked
+    gappy = y.copy()
+    gappy[5] = np.nan
+    gappy[7000:7010] = np.nan
+    for est in ("oadev", "totdev", "mdev"):
+        a, b = getattr(dynavar, est)(m), getattr(dynavar, est)(gappy)
+        np.testing.assert_array_equal(a.devs, b.devs)
+        np.testing.assert_array_equal(a.ns, b.ns)
+    assert dynavar.oadev(m).devs[0] < 2  # the masked 1e9 has no effect
+    r = dynavar.davar(m, window=2000, hop=500)
+    np.testing.assert_array_equal(r.devs, dynavar.davar(gappy, window=2000, hop=500).devs)
+
+
+@pytest.mark.parametrize(
+    "data, pattern",
+    [
+        (np.arange(100).astype("datetime64[s]"), r"datetime64\[s\] values \(times or durations\)"),
+        (np.arange(100).astype("timedelta64[ms]"), r"timedelta64\[ms\]"),
+        (np.array(["1", "2", "3", "4", "5"]), r"must hold numbers only \(got text"),
+        ([1.0, None, 2.0, 3.0, 4.0], r"data\[1\] is None"),
+        (np.array([1.0, "x", 3.0], dtype=object), r"data\[1\] is 'x'"),
+        (np.array([1.0, True, 3.0, 4.0], dtype=object), r"data\[1\] is True"),
+    ],
+)
+def test_odd_dtypes_are_refused(data, pattern):
+    for fn in (dynavar.oadev, lambda d: dynavar.davar(d, window=4)):
+        with pytest.raises(dynavar.InvalidArgumentError, match=pattern):
+            fn(data)
+
+
+def test_object_arrays_of_numbers_and_integer_dtypes_are_read():
+    y = [3, 1.5, np.float32(2.0), 7, 4, 4.5, 0, 2]
+    a = dynavar.oadev(np.array(y, dtype=object))
+    b = dynavar.oadev(np.array(y, dtype=float))
+    np.testing.assert_array_equal(a.devs, b.devs)
+    c = dynavar.oadev(np.arange(50, dtype=np.int16) ** 2 % 17)
+    assert np.all(c.devs > 0)
+
+
+# --- 5. huge integers, empty records -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "call, pattern",
+    [
+        (lambda y: dynavar.davar(y, window=10**20), r"window=100000000000000000000 must not exceed the record \(2000 samples\)"),
+        (lambda y: dynavar.davar(y, window=100, hop=2**64), r"hop=18446744073709551616 must not exceed the record"),
+        (lambda y: dynavar.davar(y, window=1e300), r"window=1e\+300|window=1000000"),
+        (lambda y: dynavar.kdtvar(y, min_window=100, max_window=2**70), r"max_window=1180591620717411303424 must not exceed"),
+        (lambda y: dynavar.kdtvar(y, min_window=2**70, max_window=2**71), r"min_window=1180591620717411303424"),
+        (lambda y: dynavar.kdtvar(y, min_window=100, max_window=400, initial_window=-(2**80)), r"initial_window="),
+        (lambda y: dynavar.kdtvar(y, min_window=100, max_window=400, reference_span=(-5, 100)), r"reference_span=\(-5, 100\)"),
+        (lambda y: dynavar.kdtvar(y, min_window=100, max_window=400, reference_span=(0, 10**30)), r"reference_span="),
+        (lambda y: dynavar.kdtvar(y, min_window=100, max_window=400, reference_span=(500, 500)), r"start < stop"),
+        (lambda y: dynavar.davar(y, window=float("inf")), r"window=inf must be a whole number"),
+        (lambda y: dynavar.set_memory_limit(-1), r"nbytes=-1 must be >= 1"),
+    ],
+)
+def test_huge_and_negative_integers_are_argument_errors(call, pattern):
+    y = np.random.default_rng(12).standard_normal(2000)
+    with pytest.raises(dynavar.DynavarError, match=pattern):
+        call(y)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda d: dynavar.oadev(d),
+        lambda d: dynavar.totdev(d, bias_correction=True),
+        lambda d: dynavar.davar(d, window=100),
+        lambda d: dynavar.kdtvar(d, min_window=100, max_window=200),
+    ],
+)
+def test_an_empty_record_blames_the_data(call):
+    with pytest.raises(dynavar.TooShortError, match=r"^data: 0 samples given"):
+        call(np.array([]))
+
+
+# --- 6. interruption and progress --------------------------------------------------------------
+
+LONG_CALLS = {
+    # each of these runs for many seconds (minutes for some) if nobody stops it
+    "totdev all": lambda rng: (lambda: dynavar.totdev(rng.standard_normal(200_000), taus="all")),
+    "mdev all": lambda rng: (lambda: dynavar.mdev(rng.standard_normal(200_000), taus="all")),
+    "oadev all": lambda rng: (lambda: dynavar.oadev(rng.standard_normal(2_000_000), taus="all")),
+    "davar all": lambda rng: (lambda: dynavar.davar(rng.standard_normal(1_000_000), window=100_000, hop=100, taus="all")),
+    "kdtvar all": lambda rng: (
+        lambda: dynavar.kdtvar(rng.standard_normal(1_000_000), min_window=10_000, max_window=100_000, hop=100, taus="all", threshold=3.3)
+    ),
+    "davar gaps": lambda rng: (
+        lambda: dynavar.davar(np.where(rng.random(1_000_000) < 1e-4, np.nan, rng.standard_normal(1_000_000)), window=50_000, hop=50, taus="all")
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(LONG_CALLS))
+def test_ctrl_c_stops_a_long_call_within_half_a_second(name):
+    call = LONG_CALLS[name](np.random.default_rng(13))
+    after = 0.3
+    timer = threading.Timer(after, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            call()
+    finally:
+        timer.cancel()
+    latency = time.perf_counter() - t0 - after
+    assert latency < 0.5, f"{name}: stopped {latency:.2f} s after Ctrl-C"
+    # the core is free again: a later call works
+    assert dynavar.oadev(np.arange(100.0) % 7).devs[0] > 0
+
+
+def test_progress_ticks_at_least_every_quarter_second_and_counts_taus():
+    y = np.random.default_rng(14).standard_normal(200_000)
+    seen = []
+
+    class Enough(Exception):
+        pass
+
+    def progress(done, total):
+        seen.append((time.perf_counter(), done, total))
+        if len(seen) >= 5:
+            raise Enough
+
+    t0 = time.perf_counter()
+    with pytest.raises(Enough):
+        dynavar.totdev(y, taus="all", progress=progress)
+    times = np.array([t0] + [s[0] for s in seen])
+    assert np.max(np.diff(times)) < 0.4, np.diff(times)
+    totals = {s[2] for s in seen}
+    assert totals == {100_000}  # one unit per averaging factor m = 1 .. N/2
+    dones = [s[1] for s in seen]
+    assert dones == sorted(dones) and 0 < dones[-1] < 100_000
+
+
+def test_progress_must_be_callable():
+    with pytest.raises(dynavar.InvalidArgumentError, match="progress=3 must be a callable"):
+        dynavar.oadev(np.ones(10), progress=3)
+
+
+def test_taus_all_docstring_states_its_cost():
+    assert "square of" in dynavar.oadev.__doc__ and "progress" in dynavar.oadev.__doc__
+
+
+# --- 7. empty and partly empty results ----------------------------------------------------------
+
+
+def test_taus_all_outside_the_record_are_an_error_naming_them():
+    y = np.random.default_rng(15).standard_normal(10000)
+    with pytest.raises(dynavar.InvalidArgumentError, match=r"taus=\[0\.001\]: no averaging time fits oadev on 10000 samples at 100 Hz \(tau must lie between 1/rate = 0\.01 s and 49\.99 s\)"):
+        dynavar.oadev(y, rate=100.0, taus=[0.001])
+    with pytest.raises(dynavar.InvalidArgumentError, match=r"no averaging time fits totdev"):
+        dynavar.totdev(y, rate=100.0, taus=[1e5, 1e6])
+
+
+def test_partly_empty_result_lists_the_dropped_taus():
+    y = np.random.default_rng(16).standard_normal(10000)
+    r = dynavar.oadev(y, rate=100.0, taus=[0.001, 0.1, 1.0, 1e6])
+    np.testing.assert_allclose(r.taus, [0.1, 1.0])
+    np.testing.assert_allclose(r.dropped, [0.001, 1e6])
+    assert dynavar.oadev(y, rate=100.0).dropped.size == 0
+
+
+def test_gaps_that_leave_no_term_are_an_error_and_partial_gaps_are_listed():
+    y = np.random.default_rng(17).standard_normal(2000)
+    holey = y.copy()
+    holey[::2] = np.nan  # every term at every tau touches a missing sample
+    with pytest.raises(dynavar.TooShortError, match=r"oadev: no tau has 2 terms free of missing samples \(1000 of 2000 samples are NaN\)"):
+        dynavar.oadev(holey)
+    # gaps every 100 samples: terms of m >= 50 all touch one, shorter ones survive
+    some = y.copy()
+    some[::100] = np.nan
+    r = dynavar.oadev(some, taus="octave")
+    assert r.m.max() < 50 and r.dropped.size > 0
+    np.testing.assert_array_equal(r.dropped, [64.0, 128.0, 256.0, 512.0])
