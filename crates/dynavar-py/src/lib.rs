@@ -57,9 +57,20 @@ fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, CoreError> + Send)
 /// `done == total` at the end). A signal or an exception from `progress` cancels the core's
 /// [`Control`]; the work stops at its next check (a few milliseconds of work apart) and the
 /// exception is raised. Panics are caught as in [`run`].
-fn run_ctl<T: Send>(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, f: impl FnOnce(&Control) -> Result<T, CoreError> + Send) -> PyResult<T> {
+///
+/// A call whose work is `small` (well under a tenth of a second) runs on the calling thread
+/// instead, without the GIL: starting a thread would cost more than the call.
+fn run_ctl<T: Send>(py: Python<'_>, small: bool, progress: Option<&Bound<'_, PyAny>>, f: impl FnOnce(&Control) -> Result<T, CoreError> + Send) -> PyResult<T> {
     use std::time::{Duration, Instant};
     let ctl = Control::new();
+    if small {
+        let v = panic_to_py(py.detach(|| catch_unwind(AssertUnwindSafe(|| f(&ctl)))))?;
+        if let Some(cb) = progress {
+            let (_, total) = ctl.progress();
+            cb.call1((total, total))?;
+        }
+        return Ok(v);
+    }
     let mut raised: Option<PyErr> = None;
     // the worker's "finished" flag, and the condition the calling thread waits on
     let finished = (std::sync::Mutex::new(false), std::sync::Condvar::new());
@@ -154,7 +165,9 @@ fn static_dev<'py>(
     progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(U64Array<'py>, F64Array<'py>, F64Array<'py>, U64Array<'py>, U64Array<'py>)> {
     let x = data.as_slice()?;
-    let out = run_ctl(py, progress.as_ref(), |ctl| {
+    // a short record on a sparse grid is a matter of microseconds
+    let small = x.len() <= 1 << 16 && (taus_kind != Some("all") || x.len() <= 1 << 11) && taus_seconds.as_ref().is_none_or(|t| t.len() <= 64);
+    let out = run_ctl(py, small, progress.as_ref(), |ctl| {
         let dt = DataType::parse(data_type)?;
         let est = Estimator::parse(estimator)?;
         let spec = tau_spec(taus_kind, taus_seconds)?;
@@ -188,7 +201,8 @@ fn noise_id<'py>(
     dmax: u32,
 ) -> PyResult<(I64Array<'py>, F64Array<'py>, Vec<&'static str>)> {
     let x = data.as_slice()?;
-    let ids = run_ctl(py, None, |ctl| {
+    let small = x.len() <= 1 << 16 && ms.len() <= 64;
+    let ids = run_ctl(py, small, None, |ctl| {
         let dt = DataType::parse(data_type)?;
         let tau0 = dynavar_core::series::check_rate(rate)?;
         let scan = dynavar_core::series::scan_mean(x)?;
@@ -362,7 +376,9 @@ fn dynamic_eval<'py>(
 ) -> PyResult<(F64Array<'py>, F64Array<'py>, I64Array<'py>)> {
     let x = data.as_slice()?;
     let (st, ln) = (start.as_slice()?, length.as_slice()?);
-    let out = run_ctl(py, progress.as_ref(), |ctl| {
+    // a few windows of a short record are a matter of microseconds
+    let small = x.len() <= 1 << 14 && st.len() * ms.len() <= 1 << 14;
+    let out = run_ctl(py, small, progress.as_ref(), |ctl| {
         let dt = DataType::parse(data_type)?;
         let est = Estimator::parse(estimator)?;
         let windows = windows_of(st, ln)?;
