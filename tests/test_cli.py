@@ -234,9 +234,10 @@ def test_progress_bar_draws_and_stays_quiet_off_terminal(tmp_path, capsys, gyro3
     err = capsys.readouterr().err
     assert "[#########" in err and "3/10 taus" in err and err.endswith("\n")
     np.save(tmp_path / "a.npy", gyro3["gx_dps"])
-    code = main(["analyze", str(tmp_path / "a.npy"), "--rate", "50", "--out", str(tmp_path / "o")])
+    code = main(["analyze", str(tmp_path / "a.npy"), "--rate", "50", "--units", "deg/s", "--out", str(tmp_path / "o")])
     out, err = capsys.readouterr()
-    assert code == 0 and err == ""  # stderr is not a terminal here: no bar
+    # stderr is not a terminal here: no bar (a warning line about an unresolved term may be there)
+    assert code == 0 and all(line.startswith("dynavar: warning:") for line in err.splitlines())
     assert "wrote" in out
 
 
@@ -249,7 +250,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     np.save(tmp_path / "big.npy", y)
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "dynavar.cli", "analyze", str(tmp_path / "big.npy"), "--rate", "100",
-                          "--method", "davar", "--window", "300000", "--hop", "50", "--out", str(out)],
+                          "--method", "davar", "--window", "300000", "--hop", "50", "--units", "deg/h", "--out", str(out)],
                          stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)
     p.send_signal(signal.SIGINT)
@@ -267,7 +268,7 @@ def test_dead_axis_is_skipped_and_empty_cells_are_missing(tmp_path, capsys):
     y = rng.standard_normal(6000)
     lines = ["time,gx,dead"] + [f"{i / 10:.1f},{'' if i in (100, 2000) else f'{y[i]:.6f}'},0" for i in range(6000)]
     (tmp_path / "f.csv").write_text("\n".join(lines) + "\n")
-    code = main(["analyze", str(tmp_path / "f.csv"), "--out", str(tmp_path / "o"), "--quiet"])
+    code = main(["analyze", str(tmp_path / "f.csv"), "--units", "deg/s", "--out", str(tmp_path / "o"), "--quiet"])
     out, err = capsys.readouterr()
     assert code == 0
     assert "column 'dead' is constant" in err
@@ -291,8 +292,8 @@ def test_angle_input(tmp_path, gyro3, capsys):
     angle = np.concatenate([[0.0], np.cumsum(rate_data) / RATE])
     np.save(tmp_path / "angle.npy", angle)
     np.save(tmp_path / "rate.npy", rate_data)
-    for name, dt in (("angle", "angle"), ("rate", "rate")):
-        code = main(["analyze", str(tmp_path / f"{name}.npy"), "--rate", str(RATE), "--data-type", dt, "--units", "deg/s",
+    for name, dt, unit in (("angle", "angle", "deg"), ("rate", "rate", "deg/s")):
+        code = main(["analyze", str(tmp_path / f"{name}.npy"), "--rate", str(RATE), "--data-type", dt, "--units", unit,
                      "--method", "static", "--out", str(tmp_path / name), "--quiet"])
         assert code == 0, capsys.readouterr().err
     a = json.loads((tmp_path / "angle" / "summary.json").read_text())["axes"]["col1"]["static"]

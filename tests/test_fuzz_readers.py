@@ -205,7 +205,7 @@ def test_seeds_that_are_bad_are_refused_with_the_reason():
         "no_columns.npy": "holds no samples",
         "damaged_header.npy": "is not a readable .npy array",
         "datetime.npy": "not numbers",
-        "time_only.parquet": "holds only the time column 'time'",
+        "time_only.parquet": "holds only a time column",
         "zero_rows.parquet": "holds no rows",
         "truncated.csv.gz": "damaged gzip",
     }

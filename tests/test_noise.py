@@ -190,7 +190,7 @@ def test_paper_step_per_epoch_N_follows_truth():
 def test_many_epochs_fit_quickly_and_match_single_fits():
     y = simulate.gyro(200_000, RATE, N=0.01, K=0.5, seed=4).data
     r = dynavar.davar(y, rate=RATE, window=4000, hop=20)
-    fit = r.fit_noise(terms="NK")
+    fit = r.fit_noise(units="deg/h", terms="NK")  # the simulator's default unit
     assert len(fit.N) == len(r.epochs) > 9000
     e = 1234
     c, _, _ = fit_curves(r.taus, r.devs[e : e + 1] ** 2, r.edf()[e : e + 1], "NK")

@@ -23,23 +23,11 @@ from .noise import fit_noise
 from .static import oadev
 from .units import TERMS
 
-UNIT_SUFFIXES = {"_dps": "deg/s", "_degs": "deg/s", "_deg_s": "deg/s", "_dph": "deg/h", "_degh": "deg/h",
-                 "_deg_h": "deg/h", "_rads": "rad/s", "_rad_s": "rad/s", "_rps": "rad/s"}
-
-
-def units_from_name(name: str):
-    low = name.lower()
-    for suf, u in UNIT_SUFFIXES.items():
-        if low.endswith(suf):
-            return u
-    return None
-
-
 @dataclass
 class Options:
     rate: float | None = None
     columns: list | None = None
-    data_type: str = "rate"
+    data_type: str | None = None
     units: str | None = None
     method: str = "kdtvar"
     window: int | None = None
@@ -48,6 +36,63 @@ class Options:
     window_step: float | None = None
     threshold: object = "auto"
     hop: int | None = None
+
+
+@dataclass
+class Axis:
+    """One column to analyse: its unit (as the data are), the rate unit of the fit, the data
+    type and the sensor it comes from."""
+
+    name: str
+    data_unit: str
+    units: str
+    data_type: str
+    sensor: str | None
+    unit_source: str
+
+
+def resolve_axes(record, columns, units=None, data_type=None) -> list:
+    """The unit, data type and sensor of every column to analyse, or an error naming the column
+    and the option to fix. Units are never assumed: each comes from `units` (the user), from the
+    format, or from the column's name; a unit the user gives that contradicts the format or the
+    name is an error, not an override."""
+    from .units import UNITS, parse_unit, says_angle
+
+    given = None
+    if units is not None:
+        given = parse_unit(units)
+        if given is None:
+            raise InvalidArgumentError(f"--units={units!r} is not a known unit: one of {', '.join(UNITS)} (or a spelling such as dps, rad/s, mps2)")
+    if data_type not in (None, "rate", "angle", "freq", "phase"):
+        raise InvalidArgumentError(f"--data-type={data_type!r} is not one of 'rate', 'angle'")
+    want_angle = None if data_type is None else data_type in ("angle", "phase")
+    axes = []
+    for name in columns:
+        stated = record.units.get(name)
+        if stated is not None:
+            u, source = UNITS[stated], ("the format (" + record.format + ")" if record.defined_by_format else "the column name")
+            if given is not None and given.name != u.name:
+                raise InvalidArgumentError(
+                    f"{record.source}: column {name!r} is in {u.name} by {source}; --units {given.name} contradicts it "
+                    "(leave --units out, or choose columns without a stated unit)"
+                )
+        elif given is not None:
+            u, source = given, "--units"
+        else:
+            raise InvalidArgumentError(
+                f"{record.source}: column {name!r} states no unit; give --units (e.g. --units deg/s, rad/s, m/s^2, g, deg) "
+                "or name the column with its unit (gx_dps, 'w [rad s^-1]')"
+            )
+        is_angle = u.data_type == "phase"
+        if want_angle is None:
+            if says_angle(name) and not is_angle:
+                raise InvalidArgumentError(f"{record.source}: column {name!r} says it holds angles, but its unit {u.name} is a rate; "
+                                           "give an angle unit (--units deg or rad)")
+        elif want_angle != is_angle:
+            kind = "an angle unit (deg, rad, m/s)" if want_angle else "a rate unit (deg/s, deg/h, rad/s, m/s^2, g)"
+            raise InvalidArgumentError(f"--data-type {data_type} needs {kind}; column {name!r} is in {u.name} ({source})")
+        axes.append(Axis(name, u.name, u.rate_unit, "phase" if is_angle else "freq", u.sensor, source))
+    return axes
 
 
 @dataclass
@@ -61,6 +106,7 @@ class AxisResult:
     dynamic: object = None
     dfit: object = None
     verdict: str = ""
+    axis: Axis | None = None
 
 
 def default_windows(n: int):
@@ -88,13 +134,12 @@ def _verdict(r, dfit, terms) -> str:
     return "stationary within the scatter of the per-window fits"
 
 
-def analyze_axis(name, y, rate, opts: Options, progress=None) -> AxisResult:
-    units = opts.units or units_from_name(name) or "deg/h"
-    dt = "freq" if opts.data_type in ("rate", "freq") else "phase"
+def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None) -> AxisResult:
+    name, units, dt = axis.name, axis.units, axis.data_type
     static = oadev(y, rate=rate, data_type=dt, taus="octave")
     ci = confidence(static)
     fit = fit_noise(static, units=units, terms=TERMS, alpha=ci.alpha)  # the classes the intervals used
-    res = AxisResult(name, units, y, static, ci, fit)
+    res = AxisResult(name, units, y, static, ci, fit, axis=axis)
     if opts.method == "static":
         res.verdict = _verdict(None, None, TERMS)
         return res
@@ -129,8 +174,11 @@ def _json_default(o):
     raise TypeError(type(o))
 
 
-def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=None):
-    """Write every output into a temporary directory beside `out_dir`, then move them in."""
+def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=None, sampling=None):
+    """Write every output into a temporary directory beside `out_dir`, then move them in.
+
+    `sampling` is summary.json's ``sampling`` entry: ``rate_hz``, ``rate_source``, ``missing``,
+    ``max_jitter_s``."""
     from . import plots, report
 
     warnings.filterwarnings("ignore", module="matplotlib")
@@ -190,30 +238,24 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
                         row += [f"{np.asarray(getattr(f, k))[e]:.8g}", f"{np.asarray(f.uncertainty[k])[e]:.8g}"]
                     w.writerow(row + [a.units])
         # kalibr.yaml
-        lines = ["# IMU noise parameters for Kalibr, from dynavar's static fit (largest axis value)"]
-        angular = [a for a in results if a.units != "1"]
-        if angular:
-            ks = {a.name: a.fit.to_kalibr() for a in angular}
-            nd = max(v["gyroscope_noise_density"] for v in ks.values())
-            rw = max(v["gyroscope_random_walk"] for v in ks.values())
-            for n, v in ks.items():
-                lines.append(f"# {n}: noise density {v['gyroscope_noise_density']:.6e} rad/s/sqrt(Hz), random walk {v['gyroscope_random_walk']:.6e} rad/s^2/sqrt(Hz)")
-            lines += [f"gyroscope_noise_density: {nd:.6e}", f"gyroscope_random_walk: {rw:.6e}", f"update_rate: {rate:.6g}"]
-        else:
-            lines.append("# not available: the data are not in an angular rate unit")
-        (tmp / "kalibr.yaml").write_text("\n".join(lines) + "\n")
+        kalibr, kalibr_warnings = kalibr_yaml(results, rate, record.topic)
+        (tmp / "kalibr.yaml").write_text(kalibr)
         # summary.json
         summary = {
             "dynavar_version": __version__,
             "source": record.source,
-            "notes": list(record.notes),
+            "format": record.format,
+            "notes": list(record.notes) + kalibr_warnings,
             "rate_hz": rate,
+            "sampling": sampling,
             "samples": record.n,
             "options": {k: v for k, v in vars(opts).items()},
             "axes": {},
         }
         for a in results:
-            entry = {"units": a.units, "static": {"estimator": a.static.estimator, "taus_s": a.static.taus, "devs": a.static.devs,
+            ax = a.axis
+            entry = {"units": a.units, "data_unit": ax.data_unit if ax else a.units, "unit_source": ax.unit_source if ax else "",
+                     "data_type": ax.data_type if ax else "freq", "sensor": ax.sensor if ax else None, "static": {"estimator": a.static.estimator, "taus_s": a.static.taus, "devs": a.static.devs,
                                                   "lo": a.ci.lo, "hi": a.ci.hi, "alpha": a.ci.alpha, "coefficients": a.fit.to_dict()},
                      "verdict": a.verdict}
             if a.dynamic is not None:
@@ -232,7 +274,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
         summary["files"] = sorted(["report.html", "summary.json", "surface.csv", "coefficients.csv", "kalibr.yaml"]
                                   + [f for fs in figures.values() for f in fs])
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
-        (tmp / "report.html").write_text(report.render(results, record, rate, opts, figures, tmp), encoding="utf-8")
+        (tmp / "report.html").write_text(report.render(results, record, rate, opts, figures, tmp, sampling), encoding="utf-8")
         # move into place
         out.mkdir(parents=True, exist_ok=True)
         for p in tmp.iterdir():
@@ -240,6 +282,40 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
         return summary
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def kalibr_yaml(results, rate, topic=None):
+    """Kalibr's IMU noise file (its definitions: continuous-time noise densities and bias random
+    walks in SI units per sqrt(Hz)) from the static fits, the largest value over the axes of each
+    sensor. A term the fit put at zero is written as a comment saying it was not resolved, never
+    as 0. Returns the text and the warnings."""
+    lines = ["# IMU noise parameters for Kalibr (allan_variance_ros layout), from dynavar's static fit;",
+             "# each value is the largest over the sensor's axes"]
+    warnings_ = []
+    for sensor, title in (("accel", "Accelerometers"), ("gyro", "Gyroscopes")):
+        axes = [a for a in results if a.axis is not None and a.axis.sensor == sensor]
+        if not axes:
+            continue
+        prefix = "accelerometer" if sensor == "accel" else "gyroscope"
+        lines.append(f"#{title}")
+        ks = {a.name: a.fit.to_kalibr() for a in axes}
+        for key, what, term in ((f"{prefix}_noise_density", "Noise density (continuous-time)", "N"),
+                                (f"{prefix}_random_walk", "Bias random walk", "K")):
+            vals = [v[key] for v in ks.values() if v[key] is not None]
+            unresolved = [n for n, v in ks.items() if v[key] is None]
+            if unresolved:
+                msg = (f"{key}: not resolved on {', '.join(unresolved)} (the fit put {term} at zero: the record is too "
+                       "short or too quiet to show it)")
+                warnings_.append(msg)
+            if vals:
+                lines.append(f"{key}: {max(vals):.6e}   # {what}")
+            else:
+                lines.append(f"# {key}: not resolved (the fit put {term} at zero on every axis)")
+    if len(lines) == 2:
+        lines.append("# not available: no axis is in a physical gyroscope or accelerometer unit")
+    lines.append(f"rostopic: {topic or '/imu0'}   # the IMU ROS topic")
+    lines.append(f"update_rate: {rate:.6g}   # Hz (for discretization of the values above)")
+    return "\n".join(lines) + "\n", warnings_
 
 
 def check_options(opts: Options, n: int):

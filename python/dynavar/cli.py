@@ -40,21 +40,27 @@ class Bar:
 
 
 def _analyze(args) -> int:
-    from .analysis import Options, analyze_axis, check_options, write_outputs
+    from .analysis import Options, analyze_axis, check_options, resolve_axes, write_outputs
     from .io import read
 
-    rec = read(args.file, time_column=args.time_column, topic=args.topic)
+    rec = read(args.file, time_column=args.time_column, topic=args.topic, time_unit=args.time_unit, ignore_time=args.ignore_time)
     cols = rec.columns
     if args.column:
-        missing = [c for c in args.column if c not in cols and not (c.isdigit() and 1 <= int(c) <= len(cols))]
-        if missing:
-            raise _InputError(f"{args.file}: no column {missing[0]!r}; columns are {list(cols)}")
         names = list(cols)
-        pick = [names[int(c) - 1] if c.isdigit() and c not in cols else c for c in args.column]
+        pick = []
+        for c in args.column:
+            if c in rec.text_columns:
+                raise _InputError(f"{args.file}: column {c!r} holds text, not samples")
+            if c in cols:
+                pick.append(c)
+            elif c.isdigit() and 1 <= int(c) <= len(names):
+                pick.append(names[int(c) - 1])
+            else:
+                raise _InputError(f"{args.file}: no column {c!r}; columns are {names}")
         cols = {c: cols[c] for c in pick}
-    rate = args.rate if args.rate is not None else rec.rate
-    if rate is None:
-        raise _InputError(f"{args.file}: no time column to infer the sampling rate from; give --rate HZ")
+    else:
+        cols = {c: cols[c] for c in rec.default_columns}
+    rate, sampling = _rate(args, rec)
     threshold = args.threshold
     if threshold != "auto":
         try:
@@ -68,25 +74,53 @@ def _analyze(args) -> int:
     show = (not args.quiet) and sys.stderr.isatty()
     results = []
     skipped = []
+    live = []
     for name, y in cols.items():
         finite = y[np.isfinite(y)]
         if finite.size < 32 or np.ptp(finite) == 0:
             skipped.append(name)
-            continue
-        results.append(analyze_axis(name, y, rate, opts, progress=Bar(show, f"{name} {args.method}")))
-    if not results:
+        else:
+            live.append(name)
+    if not live:
         raise _InputError(f"{args.file}: every column is constant or has fewer than 32 finite samples ({', '.join(skipped)})")
+    axes = resolve_axes(rec, live, args.units, args.data_type)  # every unit known before any work
+    for ax in axes:
+        results.append(analyze_axis(ax, cols[ax.name], rate, opts, progress=Bar(show, f"{ax.name} {args.method}")))
     for name in skipped:
         sys.stderr.write(f"dynavar: note: column {name!r} is constant (a dead axis?) or nearly empty; skipped\n")
     out = args.out or "dynavar-out"
     rec.notes.extend(f"column {n!r} skipped: constant or fewer than 32 finite samples" for n in skipped)
-    summary = write_outputs(results, rec, rate, opts, out)
+    summary = write_outputs(results, rec, rate, opts, out, sampling=sampling)
+    for w in summary["notes"]:
+        if "not resolved" in w:
+            sys.stderr.write(f"dynavar: warning: {w}\n")
     if not args.quiet:
         print(f"dynavar: analysed {len(results)} axis(es) of {rec.n} samples at {rate:g} Hz; wrote {len(summary['files'])} files to {out}/")
         for a in results:
             f = a.fit
-            print(f"  {a.name}: N = {f.N:.4g} {f.units['N']}, B = {f.B:.4g} {f.units['B']}, K = {f.K:.4g} {f.units['K']}; {a.verdict}")
+            print(f"  {a.name} ({a.axis.sensor or a.units}): N = {f.N:.4g} {f.units['N']}, B = {f.B:.4g} {f.units['B']}, "
+                  f"K = {f.K:.4g} {f.units['K']}; {a.verdict}")
     return 0
+
+
+RATE_TOLERANCE = 1e-3  # --rate may differ from the time column's rate by this much
+
+
+def _rate(args, rec):
+    """The sampling rate and summary.json's ``sampling`` entry: from the time column (checked
+    against --rate when both are given) or from --rate."""
+    if args.rate is not None and not (np.isfinite(args.rate) and args.rate > 0):
+        raise _InputError(f"--rate={args.rate:g} must be a finite number > 0 (Hz)")
+    if rec.rate is not None:
+        if args.rate is not None and abs(args.rate / rec.rate - 1.0) > RATE_TOLERANCE:
+            raise _InputError(
+                f"{args.file}: --rate {args.rate:g} disagrees with the {rec.sampling['rate_source']} ({rec.rate:.6g} Hz); "
+                "leave --rate out, or pass --ignore-time to take the rows as samples at --rate"
+            )
+        return rec.rate, dict(rec.sampling)
+    if args.rate is None:
+        raise _InputError(f"{args.file}: no time column to infer the sampling rate from; give --rate HZ")
+    return args.rate, {"rate_hz": args.rate, "rate_source": "--rate", "missing": 0, "max_jitter_s": None}
 
 
 def _simulate(args) -> int:
@@ -99,11 +133,13 @@ def _simulate(args) -> int:
         sim = simulate.fog_startup(seed=args.seed)
     else:
         sim = simulate.gyro(args.n, args.rate, Q=args.Q, N=args.N, B=args.B, K=args.K, R=args.R, units=args.units, seed=args.seed)
+    from .units import column_suffix
+
     out = pathlib.Path(args.out)
     t = np.arange(len(sim.data)) / sim.rate
-    unit = sim.units.replace("/", "p") if sim.units != "1" else "rate"
     tmp = out.with_name(out.name + ".part")
-    write_csv(tmp, {"time_s": t, f"rate_{unit}": sim.data})
+    # the column states its unit, so that analyze reads it back
+    write_csv(tmp, {"time_s": t, f"rate_{column_suffix(sim.units)}": sim.data})
     tmp.replace(out)
     print(f"dynavar: wrote {len(sim.data)} samples at {sim.rate:g} Hz to {out}")
     return 0
@@ -130,8 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--column", action="append", help="axis column name or 1-based number (repeatable; default: all)")
     a.add_argument("--time-column", help="name of the time column (default: t, time, timestamp, ...)")
     a.add_argument("--topic", help="ROS bag topic (default: the first sensor_msgs/Imu)")
-    a.add_argument("--data-type", choices=["rate", "angle"], default="rate")
-    a.add_argument("--units", choices=["deg/h", "deg/s", "rad/s", "1"], help="rate unit (default: from the column name, else deg/h)")
+    a.add_argument("--time-unit", choices=["s", "ms", "us", "ns"], help="unit of the time column when its name does not say")
+    a.add_argument("--ignore-time", action="store_true", help="ignore the time column: rows are samples at --rate")
+    a.add_argument("--data-type", choices=["rate", "angle"], help="rate or angle samples (default: from the unit)")
+    a.add_argument("--units", help="unit of the samples: deg/s (dps), deg/h, rad/s, m/s^2, g; deg, rad for angles; 1 "
+                                   "(default: from the format or the column name; never assumed)")
     a.add_argument("--method", choices=["kdtvar", "davar", "static"], default="kdtvar")
     a.add_argument("--window", type=int, help="DAVAR window in samples")
     a.add_argument("--min-window", type=int)
@@ -148,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int)
     s.add_argument("--n", type=int, default=100_000)
     s.add_argument("--rate", type=float, default=100.0)
-    s.add_argument("--units", default="deg/h")
+    s.add_argument("--units", default="deg/h", help="unit of the simulated samples (deg/h, deg/s, rad/s, m/s^2, g, 1)")
     for k in "QNBKR":
         s.add_argument(f"--{k}", type=float, default=0.0)
     s.set_defaults(func=_simulate)

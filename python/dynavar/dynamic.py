@@ -113,10 +113,11 @@ class DynamicResult:
 
         return interval(self.devs, self.edf(alpha), check_level(level))
 
-    def fit_noise(self, *, units="deg/h", terms="QNBKR", method="wnnls", alpha=None):
+    def fit_noise(self, *, units=None, terms="QNBKR", method="wnnls", alpha=None):
         """IEEE-952 coefficients of every epoch, as (E,) arrays in a :class:`dynavar.NoiseFit`.
 
         All epochs are fitted at once (batched weighted NNLS, EDF weights per epoch and tau).
+        `units` as for :func:`dynavar.fit_noise` (None: the data's own unit).
         """
         from .noise import TERMS, _check_terms, _make_fit, _slopes, check_units, fit_coefficients
 

@@ -1,9 +1,24 @@
 """Reading the files users have: delimited text (optionally gzip-compressed), ``.npy``, Parquet and
 the ``sensor_msgs/Imu`` topics of ROS 1 / ROS 2 bags.
 
-Every reader returns a :class:`Record` (one numeric array per axis, and the sampling rate when
-the file carries time stamps). Problems raise :class:`FileFormatError` (a ``ValueError``) whose
-message names the file and, for text, the line and column.
+Every reader returns a :class:`Record`: one float array per axis on a uniform time grid, the
+sampling rate when the file carries time stamps, and the units that the format defines or the
+column names state (never a guessed one). Problems raise :class:`FileFormatError` (a
+``ValueError``) whose message names the file and, for text, the line and column.
+
+| format | how it is recognised | time | units |
+|---|---|---|---|
+| CSV, ``;`` with decimal commas, TSV, whitespace (``.gz`` too) | content | a column named ``t``, ``time``, ``timestamp``, ... | from the names: ``gx_dps``, ``w [rad s^-1]``, ``ax_mps2`` |
+| EuRoC / Kalibr CSV | ``#timestamp [ns],w_RS_S_x [rad s^-1],...`` (the ``#`` line is the header) | ``timestamp`` in ns | rad/s, m/s^2 (the format's) |
+| ``rostopic echo -p`` CSV | ``%time,field.header.seq,...`` | ``field.header.stamp`` (ns) | ``field.angular_velocity.*`` rad/s, ``field.linear_acceleration.*`` m/s^2 |
+| ``.npy`` | magic bytes, extension | none | none |
+| Parquet | magic bytes, extension | a time-named column, or an Arrow/pandas datetime column | from the names |
+| ROS 1 / ROS 2 bag | magic bytes, extension, ``metadata.yaml`` | header stamps | rad/s, m/s^2 (``sensor_msgs/Imu``) |
+
+Time columns may be in s, ms, us or ns, integers or floats, or datetimes; the unit comes from
+the name (``[ns]``, ``_ms``), else from the values (:func:`clock_seconds`). Stamps are put on
+their uniform grid (:func:`regrid`): jitter up to a quarter interval is absorbed, a missing
+sample becomes NaN, repeated or backward stamps are an error naming the row.
 """
 
 from __future__ import annotations
@@ -16,10 +31,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DynavarError
+from .errors import DynavarError, InvalidArgumentError
+from .units import TIME_UNITS, time_unit_from_name, unit_from_name
 
-TIME_NAMES = {"t", "time", "timestamp", "time_s", "times", "sec", "secs", "seconds", "stamp", "t_s"}
-UNIFORM_TOLERANCE = 0.01  # largest allowed |dt - median(dt)| / median(dt)
+TIME_NAMES = {"t", "time", "timestamp", "time_s", "times", "sec", "secs", "seconds", "stamp", "t_s", "timestamps"}
+ROS_TIME_NAMES = {"%time", "field.header.stamp"}
+ROS_TIME_NAMES_EXTRA = {"%time", "field.header.seq"}
+MAX_MISSING = 0.2  # largest share of grid points without a sample
 
 
 class FileFormatError(DynavarError):
@@ -28,22 +46,49 @@ class FileFormatError(DynavarError):
 
 @dataclass
 class Record:
-    """Samples read from a file.
+    """Samples read from a file, on a uniform time grid.
 
     Attributes
     ----------
     columns : dict of str -> ndarray
-        One 1-D float array per axis, in file order.
+        One 1-D float array per numeric column (time excluded), in file order; NaN marks a
+        missing sample (an empty cell, or a grid point where a time stamp is missing).
     rate : float or None
-        Sampling rate in Hz inferred from a time column or time stamps, else None.
+        Sampling rate in Hz from the time column or the stamps, else None.
     source : str
         The file it came from.
+    notes : list of str
+        What the reader decided (time unit, skipped text columns, missing samples, ...).
+    units : dict of str -> str
+        The unit each column states (its name or header annotation) or the format defines;
+        columns without one are absent.
+    defined_by_format : bool
+        The units are the format's own definition (``sensor_msgs/Imu`` in a bag or a
+        ``rostopic echo -p`` CSV, EuRoC): a different unit given by the user is a contradiction.
+    default_columns : list of str
+        The sensor axes to analyse when none are chosen.
+    text_columns : list of str
+        Columns of text (labels, frame ids), not samples.
+    sampling : dict or None
+        ``rate_hz``, ``rate_source``, ``missing`` (grid points with no sample), ``max_jitter_s``
+        (largest distance of a stamp from its grid point), when a time column gave the rate.
+    topic : str or None
+        The ROS topic (bags and rostopic CSV).
+    format : str
+        "csv", "text", "euroc", "rostopic", "npy", "parquet" or "bag".
     """
 
     columns: dict
     rate: float | None
     source: str
     notes: list = field(default_factory=list)
+    units: dict = field(default_factory=dict)
+    defined_by_format: bool = False
+    default_columns: list = field(default_factory=list)
+    text_columns: list = field(default_factory=list)
+    sampling: dict | None = None
+    topic: str | None = None
+    format: str = "csv"
 
     @property
     def n(self) -> int:
@@ -59,31 +104,213 @@ def _fail(path, msg, line=None, col=None):
     raise FileFormatError(f"{where}: {msg}")
 
 
-def rate_from_times(t, path, what="time column") -> float:
-    """Sampling rate from time stamps (seconds), checking that the sampling is uniform."""
+# --- clocks ---------------------------------------------------------------------------------------
+
+
+def _base_name(name: str) -> str:
+    """A column name without its unit annotation or time-unit suffix ("timestamp [ns]" -> "timestamp")."""
+    low = re.sub(r"[\[(][^\])]*[\])]", "", name).strip().lower().lstrip("#").strip()
+    for suf in ("_ns", "_us", "_ms", "_s", "_sec"):
+        if low.endswith(suf) and low[: -len(suf)] in TIME_NAMES:
+            return low[: -len(suf)]
+    return low
+
+
+def is_time_name(name: str) -> bool:
+    return _base_name(name) in TIME_NAMES or name.strip().lower() in ROS_TIME_NAMES
+
+
+def clock_seconds(name: str, values, path, time_unit=None):
+    """Time stamps as float seconds since the first stamp, and how their unit was decided.
+
+    The unit comes from `time_unit`, else from the column's name or annotation (``[ns]``,
+    ``_ms``, ``time_s``, ROS stamps in ns), else from the values: datetimes carry their own; whole
+    numbers of the size of a present-day epoch time in ns, us, ms or s are read in that unit,
+    fractional numbers as seconds; other whole numbers are refused (a count of what?).
+    """
+    v = np.asarray(values)
+    if v.dtype.kind == "M":
+        ns = v.astype("datetime64[ns]").astype(np.int64)
+        if (v != v).any():  # NaT
+            _fail(path, f"time column {name!r} has a missing (NaT) time stamp at row {int(np.flatnonzero(v != v)[0]) + 1}")
+        return (ns - ns[0]).astype(np.float64) * 1e-9, "datetime"
+    if v.dtype.kind not in "iuf":
+        _fail(path, f"time column {name!r} does not hold numbers or datetimes (dtype {v.dtype})")
+    if v.dtype.kind == "f" and not np.all(np.isfinite(v)):
+        i = int(np.flatnonzero(~np.isfinite(v))[0])
+        _fail(path, f"time column {name!r} has a missing or non-finite time stamp at row {i + 1}")
+    unit, how = None, ""
+    if time_unit is not None:
+        if time_unit not in TIME_UNITS:
+            raise InvalidArgumentError(f"time_unit={time_unit!r} is not one of {', '.join(map(repr, TIME_UNITS))}")
+        unit, how = time_unit, "as given"
+    elif name.strip().lower() in ROS_TIME_NAMES:
+        unit, how = "ns", "ROS stamps"
+    elif time_unit_from_name(name):
+        unit, how = time_unit_from_name(name), "from the column name"
+    else:
+        whole = v.dtype.kind in "iu" or bool(np.all(v == np.round(v)))
+        big = float(np.max(np.abs(v))) if v.size else 0.0
+        for limit, u in ((1e17, "ns"), (1e14, "us"), (1e11, "ms")):
+            if big >= limit:
+                unit, how = u, f"from the values (epoch time in {u})"
+                break
+        if unit is None:
+            if whole and not (1e8 <= big < 1e11):
+                _fail(path, f"time column {name!r} holds whole numbers without a unit (s, ms, us or ns?); "
+                            "name it with its unit (time_ms, 'time [ns]') or pass the unit (--time-unit / time_unit=)")
+            unit, how = "s", "from the values (fractional seconds)" if not whole else "from the values (epoch time in s)"
+    scale = TIME_UNITS[unit]
+    if v.dtype.kind in "iu":
+        rel = (v.astype(np.int64) - np.int64(v[0])).astype(np.float64) * scale
+    else:
+        rel = (v - v[0]) * scale
+    return rel, f"{unit}, {how}"
+
+
+def regrid(t, columns: dict, path, what: str):
+    """Put samples stamped at `t` (seconds, increasing) on their uniform grid.
+
+    The interval is the median step; each stamp goes to the nearest grid point counted step by
+    step (so a slow drift of the clock does not accumulate), and the grid's origin and interval
+    are then fitted to all stamps (least squares). A stamp farther than a quarter interval from
+    its grid point is an error, as is a repeated or backward stamp; a grid point without a stamp
+    is a missing sample (NaN) in every column. More than 20 % missing is refused (a change of
+    rate, not dropped samples).
+
+    Returns
+    -------
+    columns : dict
+        The columns on the grid.
+    sampling : dict
+        ``rate_hz``, ``rate_source``, ``missing``, ``max_jitter_s``.
+    """
     t = np.asarray(t, dtype=float)
-    if len(t) < 3:
+    n = len(t)
+    if n < 3:
         _fail(path, f"{what} has fewer than 3 samples, cannot infer the rate")
     dt = np.diff(t)
-    if not np.all(np.isfinite(dt)):
-        _fail(path, f"{what} holds non-finite values")
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        k = int(bad[0])
+        word = "repeats" if dt[k] == 0 else "goes backwards"
+        _fail(path, f"{what} {word} at sample {k + 1} (row {k + 2}): {t[k + 1]:.9g} s after {t[k]:.9g} s; sort or clean the stamps")
     med = float(np.median(dt))
-    if med <= 0:
-        _fail(path, f"{what} is not increasing (median step {med:g} s)")
-    dev = np.abs(dt - med) / med
-    off = np.nonzero(dev > UNIFORM_TOLERANCE)[0]
-    if off.size:
-        k = int(off[0])
-        _fail(
-            path,
-            f"{what} is not uniformly sampled: step {k + 1} (sample {k} to {k + 1}) is {dt[k]:.6g} s against a "
-            f"median of {med:.6g} s ({100 * dev[k]:.1f} % off, {off.size} irregular steps in all); "
-            "resample the record or pass a uniformly sampled file",
-        )
-    return 1.0 / med
+    steps = np.rint(dt / med).astype(np.int64)
+    if steps.min() < 1:
+        k = int(np.argmin(steps))
+        _fail(path, f"{what}: sample {k + 1} (row {k + 2}) comes {dt[k]:.6g} s after the previous one, less than half the "
+                    f"median interval {med:.6g} s")
+    grid = np.concatenate([[0], np.cumsum(steps)])
+    total = int(grid[-1]) + 1
+    missing = total - n
+    if missing > MAX_MISSING * total:
+        k = int(np.flatnonzero(steps != 1)[0])
+        _fail(path, f"{what} is not uniformly sampled: step {k + 1} (sample {k} to {k + 1}) is {dt[k]:.6g} s against a median "
+                    f"of {med:.6g} s, and {missing} of {total} grid points ({100 * missing / total:.0f} %) would be missing; "
+                    "the rate changes within the record: cut or resample it")
+    # least-squares origin and interval over all stamps (k as integers, exact)
+    kk = grid.astype(np.float64)
+    kc = kk - kk.mean()
+    T = float(np.dot(kc, t - t.mean()) / np.dot(kc, kc))
+    t0 = float(t.mean() - T * kk.mean())
+    jitter = np.abs(t - (t0 + T * kk))
+    worst = int(np.argmax(jitter))
+    if jitter[worst] > T / 4:
+        _fail(path, f"{what}: sample {worst} (row {worst + 1}) is {jitter[worst]:.6g} s off the uniform grid of {T:.6g} s, more "
+                    "than a quarter interval: the stamps are not a uniformly sampled record")
+    out = {}
+    for name, v in columns.items():
+        if missing:
+            g = np.full(total, np.nan)
+            g[grid] = v
+            out[name] = g
+        else:
+            out[name] = v
+    return out, {"rate_hz": 1.0 / T, "rate_source": what, "missing": int(missing), "max_jitter_s": float(jitter[worst])}
 
 
-def _open_text(path: pathlib.Path) -> str:
+def rate_from_times(t, path, what="time column") -> float:
+    """Sampling rate from time stamps in seconds (see :func:`regrid`)."""
+    return regrid(t, {}, path, what)[1]["rate_hz"]
+
+
+def _assemble(path, arrays: dict, *, fmt: str, time_column=None, time_unit=None, ignore_time=False, locate=None,
+              units=None, defined=False, topic=None, stamps=None, notes=None) -> Record:
+    """The common end of every reader: text columns set aside, the time column found and its
+    unit decided, samples put on the time grid, units and sensor columns noted.
+
+    `arrays` maps names to numpy arrays (numbers, datetimes or text as object); `locate(row,
+    column_name)` gives (line, column) of a cell for error messages (text files).
+    """
+    notes = list(notes or [])
+    names = list(arrays)
+    text_cols = [n for n in names if arrays[n].dtype.kind in "OUS"]
+    if text_cols:
+        notes.append(f"text column(s) {', '.join(map(repr, text_cols))} set aside (not samples)")
+    tname = None
+    if stamps is None:
+        if time_column is not None:
+            if time_column not in arrays:
+                _fail(path, f"no time column {time_column!r}; columns are {names}")
+            tname = time_column
+        else:
+            cands = [n for n in names if is_time_name(n) and n not in text_cols]
+            # a sensor's own stamp is preferred over a receive time (rostopic: field.header.stamp over %time)
+            cands.sort(key=lambda n: n.strip().lower() != "field.header.stamp")
+            tname = cands[0] if cands else None
+    cols = {}
+    for n in names:
+        if n == tname or n in text_cols:
+            continue
+        a = arrays[n]
+        if a.dtype.kind == "M":
+            notes.append(f"datetime column {n!r} set aside")
+            continue
+        if a.dtype.kind not in "iufb":
+            text_cols.append(n)
+            continue
+        cols[n] = np.ascontiguousarray(a, dtype=np.float64)
+        if np.isinf(cols[n]).any():
+            i = int(np.flatnonzero(np.isinf(cols[n]))[0])
+            line, col = locate(i, n) if locate else (None, None)
+            _fail(path, f"infinite value in column {n!r}" + ("" if line else f" at row {i + 1}"), line=line, col=col)
+    for n in [k for k in names if k in ROS_TIME_NAMES_EXTRA and k in cols]:
+        cols.pop(n)  # the other ROS time columns (%time, seq) are not samples
+    if not cols:
+        _fail(path, "holds only a time column, no samples" if tname or stamps is not None else "has no numeric column")
+    sampling = None
+    rate = None
+    if ignore_time:
+        if tname or stamps is not None:
+            notes.append(f"time {'column ' + repr(tname) if tname else 'stamps'} ignored (--ignore-time): rows taken as uniform samples")
+    elif tname is not None or stamps is not None:
+        if stamps is not None:
+            t, how = stamps
+            what = how
+        else:
+            t, unit_how = clock_seconds(tname, arrays[tname], path, time_unit)
+            what = f"time column {tname!r} ({unit_how})"
+        cols, sampling = regrid(t, cols, path, what)
+        rate = sampling["rate_hz"]
+        notes.append(f"rate {rate:.6g} Hz from {what}")
+        if sampling["missing"]:
+            notes.append(f"{sampling['missing']} missing sample(s) (gaps in the time stamps) set to NaN")
+    units = dict(units or {})
+    for n in cols:
+        if n not in units:
+            u = unit_from_name(n)
+            if u is not None:
+                units[n] = u.name
+    sensors = [n for n in cols if n in units]
+    default = sensors if defined and sensors else list(cols)
+    return Record(cols, rate, str(path), notes, units, defined, default, text_cols, sampling, topic, fmt)
+
+
+# --- text -----------------------------------------------------------------------------------------
+
+
+def _open_bytes(path: pathlib.Path) -> bytes:
     raw = path.read_bytes()
     if raw[:2] == b"\x1f\x8b":
         try:
@@ -92,6 +319,10 @@ def _open_text(path: pathlib.Path) -> str:
             _fail(path, f"is a damaged gzip file ({exc})")
     if b"\x00" in raw[:65536]:
         _fail(path, "is a binary file, not text (expected CSV/TSV/whitespace columns, .npy, .parquet or a ROS bag)")
+    return raw
+
+
+def _decode(path, raw: bytes) -> str:
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -99,57 +330,126 @@ def _open_text(path: pathlib.Path) -> str:
 
 
 _SPLIT_WS = re.compile(r"[ \t]+")
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d+,\d+([eE][+-]?\d+)?$")
 
 
-def read_text(path, time_column=None) -> Record:
-    """Delimited text: comma, semicolon, tab or whitespace separated; ``#`` starts a comment;
-    an optional header line of names; a time column (by name, or `time_column`) gives the rate."""
-    path = pathlib.Path(path)
-    text = _open_text(path)
+def _is_number(tok: str) -> bool:
+    try:
+        float(tok)
+        return True
+    except ValueError:
+        return False
+
+
+def _layout(path, text: str):
+    """Where the header and the data start, the delimiter and the decimal mark, from the first
+    lines: returns (names or None, index of the first data line, delimiter or None for blanks,
+    decimal mark, the header's line number or None)."""
     lines = text.splitlines()
-    body = []
-    for no, line in enumerate(lines, start=1):
-        s = line.split("#", 1)[0].strip()
-        if s:
-            body.append((no, s))
-    if not body:
+    comments = []  # (index, text) of the comment lines before the first other line
+    first = None
+    for i, line in enumerate(lines):
+        s = line.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            comments.append((i, s))
+            continue
+        first = i
+        break
+    if first is None:
         _fail(path, "holds no data (empty, or only comments)")
-    first = body[0][1]
-    delim = None
-    for d in (",", ";", "\t"):
-        if d in first:
-            delim = d
-            break
+    line0 = lines[first].split("#", 1)[0].strip() if not lines[first].lstrip().startswith("%") else lines[first].strip()
+    delim = next((d for d in (";", "\t", ",") if d in line0), None)
+    split = (lambda s: [c.strip() for c in s.split(delim)]) if delim else (lambda s: _SPLIT_WS.split(s.strip()))
+    cells = split(line0)
+    decimal = "."
+    if delim == ";":
+        probe = cells
+        nxt = next((lines[j] for j in range(first + 1, min(len(lines), first + 50)) if lines[j].strip() and not lines[j].lstrip().startswith("#")), None)
+        if nxt is not None:
+            probe = probe + split(nxt)
+        if any(_DECIMAL_COMMA.match(c) for c in probe):
+            decimal = ","
+    num = (lambda c: _is_number(c.replace(",", ".") if decimal == "," else c)) if decimal == "," else _is_number
+    if not all(num(c) or c == "" for c in cells):
+        # the first line holds names: it is the header
+        names = [c if c else f"col{j + 1}" for j, c in enumerate(cells)]
+        data = next((j for j in range(first + 1, len(lines)) if lines[j].strip() and not lines[j].lstrip().startswith("#")), None)
+        if data is None:
+            _fail(path, "has a header but no data rows", line=first + 1)
+        return names, data, delim, decimal, first + 1
+    # the first line is data; a comment line just before it with as many fields is the header
+    # (EuRoC: "#timestamp [ns],w_RS_S_x [rad s^-1],...")
+    if comments:
+        idx, c = comments[-1]
+        cand = split(c.lstrip("#").strip())
+        if len(cand) == len(cells) and not all(num(x) for x in cand):
+            return [x if x else f"col{j + 1}" for j, x in enumerate(cand)], first, delim, decimal, idx + 1
+    return None, first, delim, decimal, None
 
-    def split(s):
-        return [c.strip() for c in (s.split(delim) if delim else _SPLIT_WS.split(s))]
 
-    head = split(first)
+def read_text(path, time_column=None, time_unit=None, ignore_time=False) -> Record:
+    """Delimited text: comma, semicolon (with decimal commas), tab or whitespace separated; ``#``
+    starts a comment; a header line of names (also as a ``#`` comment, as EuRoC writes it);
+    text columns are set aside; a time column gives the rate (see :func:`_assemble`)."""
+    path = pathlib.Path(path)
+    raw = _open_bytes(path)
+    text = _decode(path, raw)
+    names, start, delim, decimal, header_line = _layout(path, text)
+    lines = text.splitlines()
 
-    def is_number(tok):
-        try:
-            float(tok)
-            return True
-        except ValueError:
-            return False
+    def locate(row: int, name: str):
+        """Line and column of data row `row` (0-based, comments and blank lines skipped)."""
+        k = -1
+        for j in range(start, len(lines)):
+            s = lines[j].strip()
+            if s and not s.startswith("#"):
+                k += 1
+                if k == row:
+                    return j + 1, (names.index(name) + 1 if names and name in names else None)
+        return None, None
 
-    names = None
-    if not all(is_number(c) for c in head):
-        names = [c if c else f"col{i + 1}" for i, c in enumerate(head)]
-        rows = body[1:]
-        if not rows:
-            _fail(path, "has a header but no data rows", line=body[0][0])
+    if delim is None:
+        arrays, names = _read_whitespace(path, lines, start, names)
     else:
-        rows = body
-    ncol = len(names) if names else len(head)
-    if names is None:
-        names = [f"col{i + 1}" for i in range(ncol)]
+        arrays, names = _read_delimited(path, raw, lines, start, names, delim, decimal, locate)
     if len(set(names)) != len(names):
-        _fail(path, f"header repeats a column name: {names}", line=body[0][0])
-    # fast path: all rows in one go; an empty cell is a missing sample (NaN)
+        _fail(path, f"header repeats a column name: {names}", line=header_line)
+    fmt = "csv"
+    units, defined, topic = {}, False, None
+    low = [n.lower() for n in names]
+    if any(n.startswith("field.") for n in low):
+        fmt, defined = "rostopic", True
+        for n in names:
+            if n.lower().startswith("field.angular_velocity."):
+                units[n] = "rad/s"
+            elif n.lower().startswith("field.linear_acceleration."):
+                units[n] = "m/s^2"
+    elif any(re.match(r"^[wa]_rs_s_[xyz]", n) for n in low):
+        fmt, defined = "euroc", True
+        for n in names:
+            if re.match(r"^w_rs_s_[xyz]", n.lower()):
+                units[n] = "rad/s"
+            elif re.match(r"^a_rs_s_[xyz]", n.lower()):
+                units[n] = "m/s^2"
+    notes = [f"{fmt} layout" + (", decimal commas" if decimal == "," else "")] if fmt != "csv" or decimal == "," else []
+    return _assemble(path, arrays, fmt=fmt, time_column=time_column, time_unit=time_unit, ignore_time=ignore_time,
+                     locate=locate, units=units, defined=defined, topic=topic, notes=notes)
+
+
+def _read_whitespace(path, lines, start, names):
+    """Whitespace-separated columns (comments after ``#``), with line and column of any bad cell."""
+    rows = []
+    for no in range(start, len(lines)):
+        s = lines[no].split("#", 1)[0].strip()
+        if s:
+            rows.append((no + 1, s))
+    ncol = len(names) if names else len(_SPLIT_WS.split(rows[0][1]))
+    names = names or [f"col{i + 1}" for i in range(ncol)]
     flat = []
     for no, s in rows:
-        cells = [c if c else "nan" for c in split(s)]
+        cells = _SPLIT_WS.split(s)
         if len(cells) != ncol:
             _fail(path, f"has {len(cells)} fields where the {'header' if names else 'first row'} has {ncol} (ragged rows)", line=no)
         flat.append(cells)
@@ -157,36 +457,91 @@ def read_text(path, time_column=None) -> Record:
         data = np.array(flat, dtype=float)
     except ValueError:
         for no, s in rows:
-            for j, c in enumerate(split(s), start=1):
-                if c and not is_number(c):
+            for j, c in enumerate(_SPLIT_WS.split(s), start=1):
+                if not _is_number(c):
                     _fail(path, f"non-numeric value {c!r} in column {names[j - 1]!r}", line=no, col=j)
         raise
-    bad = ~np.isfinite(data) & ~np.isnan(data)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        _fail(path, f"infinite value in column {names[j]!r}", line=rows[i][0], col=j + 1)
-    cols = {n: np.ascontiguousarray(data[:, j]) for j, n in enumerate(names)}
-    rate = None
-    tname = None
-    if time_column is not None:
-        if time_column not in cols:
-            _fail(path, f"no time column {time_column!r}; columns are {list(cols)}")
-        tname = time_column
-    else:
-        for n in names:
-            if n.lower() in TIME_NAMES:
-                tname = n
-                break
-    notes = []
-    if tname is not None:
-        rate = rate_from_times(cols.pop(tname), path, f"time column {tname!r}")
-        notes.append(f"rate {rate:.6g} Hz inferred from column {tname!r}")
-    if not cols:
-        _fail(path, "holds only a time column, no samples")
-    return Record(cols, rate, str(path), notes)
+    return {n: data[:, j] for j, n in enumerate(names)}, names
+
+
+def _read_delimited(path, raw, lines, start, names, delim, decimal, locate):
+    """Delimited text through pyarrow's CSV reader (types inferred per column)."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    bad_rows = []
+
+    def on_bad(row):
+        if row.text.lstrip().startswith("#"):
+            return "skip"  # a comment line among the data
+        bad_rows.append(row)
+        return "error"
+
+    first = lines[start].split("#", 1)[0] if not lines[start].lstrip().startswith("%") else lines[start]
+    ncol = len(names) if names else len(first.split(delim))
+    cols = names or [f"col{j + 1}" for j in range(ncol)]
+    try:
+        table = pcsv.read_csv(
+            pa.BufferReader(raw),
+            read_options=pcsv.ReadOptions(skip_rows=start, column_names=cols, encoding="utf8"),
+            parse_options=pcsv.ParseOptions(delimiter=delim, invalid_row_handler=on_bad),
+            convert_options=pcsv.ConvertOptions(decimal_point=decimal, null_values=["", "nan", "NaN", "NAN", "NA", "null"],
+                                                strings_can_be_null=True, quoted_strings_can_be_null=True),
+        )
+    except pa.ArrowInvalid as exc:
+        if bad_rows:
+            txt = bad_rows[0].text
+            line = next((j + 1 for j in range(start, len(lines)) if lines[j] == txt or lines[j].rstrip("\r") == txt), None)
+            got = bad_rows[0].actual_columns
+            _fail(path, f"has {got} fields where the {'header' if names else 'first row'} has {ncol} (ragged rows)", line=line)
+        _fail(path, f"cannot be read as delimited text ({exc})")
+    arrays = {}
+    for name in table.column_names:
+        col = table.column(name)
+        typ = col.type
+        if pa.types.is_string(typ) or pa.types.is_large_string(typ):
+            vals = col.to_numpy(zero_copy_only=False)
+            conv = _numbers(vals, decimal)
+            present = np.array([v is not None for v in vals])
+            failed = present & np.isnan(conv) & ~np.array([isinstance(v, str) and v.strip().lower() == "nan" for v in vals])
+            if failed.any() and failed.sum() < present.sum():
+                i = int(np.flatnonzero(failed)[0])
+                line, c = locate(i, name)
+                _fail(path, f"non-numeric value {vals[i]!r} in column {name!r}", line=line, col=c)
+            arrays[name] = vals.astype(object) if failed.any() else conv
+        elif pa.types.is_null(typ):
+            arrays[name] = np.full(len(col), np.nan)
+        elif pa.types.is_timestamp(typ):
+            arrays[name] = col.to_numpy(zero_copy_only=False)
+        elif pa.types.is_integer(typ) and col.null_count == 0:
+            arrays[name] = col.to_numpy()
+        elif pa.types.is_boolean(typ):
+            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=object)
+        else:
+            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.float64)
+    return arrays, cols
+
+
+def _numbers(vals, decimal: str) -> np.ndarray:
+    """Numbers from text cells (NaN where a cell is empty or not a number); a column whose first
+    200 cells hold no number at all is text, returned as NaN without reading the rest."""
+    out = np.full(len(vals), np.nan)
+    present = [v for v in vals[:2000] if v is not None][:200]
+    if present and not any(_is_number(v.strip().replace(",", ".") if decimal == "," else v.strip()) for v in present):
+        return out
+    for i, v in enumerate(vals):
+        if v is None:
+            continue
+        s = v.strip().replace(",", ".") if decimal == "," else v.strip()
+        try:
+            out[i] = float(s)
+        except ValueError:
+            pass
+    return out
 
 
 def read_npy(path) -> Record:
+    """A 1-D (one axis) or 2-D (samples x axes) ``.npy`` array of numbers; no time, no units."""
     path = pathlib.Path(path)
     try:
         arr = np.load(path, allow_pickle=False)
@@ -204,12 +559,15 @@ def read_npy(path) -> Record:
     if np.isinf(arr).any():
         i, j = np.argwhere(np.isinf(arr))[0]
         _fail(path, f"infinite value at sample {i}, axis {j}")
-    return Record({f"col{j + 1}": np.ascontiguousarray(arr[:, j]) for j in range(arr.shape[1])}, None, str(path))
+    cols = {f"col{j + 1}": np.ascontiguousarray(arr[:, j]) for j in range(arr.shape[1])}
+    return Record(cols, None, str(path), default_columns=list(cols), format="npy")
 
 
-def read_parquet(path, time_column=None) -> Record:
+def read_parquet(path, time_column=None, time_unit=None, ignore_time=False) -> Record:
+    """A Parquet table: numeric columns are axes, a time-named or datetime column gives the rate."""
     path = pathlib.Path(path)
     try:
+        import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         _fail(path, "reading Parquet needs pyarrow: pip install pyarrow")
@@ -219,32 +577,32 @@ def read_parquet(path, time_column=None) -> Record:
         _fail(path, f"is not a readable Parquet file ({exc})")
     if table.num_rows == 0:
         _fail(path, f"holds no rows (columns {table.column_names})")
-    cols = {}
+    arrays = {}
     for name in table.column_names:
         col = table.column(name)
-        try:
-            cols[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=float)
-        except (TypeError, ValueError):
-            continue  # a non-numeric column (label, string time) is not an axis
-    if not cols:
-        _fail(path, "has no numeric column")
-    tname = time_column if time_column is not None else next((n for n in cols if n.lower() in TIME_NAMES), None)
-    rate = None
-    if tname is not None:
-        if tname not in cols:
-            _fail(path, f"no time column {tname!r}; columns are {list(cols)}")
-        rate = rate_from_times(cols.pop(tname), path, f"time column {tname!r}")
-        if not cols:
-            _fail(path, f"holds only the time column {tname!r}, no samples")
-    for name, v in cols.items():
-        if np.isinf(v).any():
-            _fail(path, f"infinite value in column {name!r} at row {int(np.argmax(np.isinf(v)))}")
-    return Record(cols, rate, str(path))
+        typ = col.type
+        if pa.types.is_timestamp(typ) or pa.types.is_date(typ):
+            arrays[name] = col.to_numpy(zero_copy_only=False).astype("datetime64[ns]")
+        elif pa.types.is_integer(typ) and col.null_count == 0:
+            arrays[name] = col.to_numpy()
+        elif pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_null(typ) or pa.types.is_decimal(typ):
+            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.float64)
+        else:
+            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=object)
+    if time_column is None:
+        times = [n for n, v in arrays.items() if v.dtype.kind == "M"]
+        if times and not any(is_time_name(n) for n in arrays):
+            time_column = times[0]
+    return _assemble(path, arrays, fmt="parquet", time_column=time_column, time_unit=time_unit, ignore_time=ignore_time)
 
 
-def read_bag(path, topic=None) -> Record:
-    """The angular velocity (rad/s) of a ``sensor_msgs/Imu`` topic of a ROS 1 (``.bag``) or
-    ROS 2 (directory or ``.db3``/``.mcap``) bag, through the pure-Python `rosbags` library."""
+IMU_COLUMNS = {"wx_rad_s": "rad/s", "wy_rad_s": "rad/s", "wz_rad_s": "rad/s", "ax_mps2": "m/s^2", "ay_mps2": "m/s^2", "az_mps2": "m/s^2"}
+
+
+def read_bag(path, topic=None, ignore_time=False) -> Record:
+    """The angular velocity (rad/s) and linear acceleration (m/s^2) of a ``sensor_msgs/Imu``
+    topic of a ROS 1 (``.bag``) or ROS 2 (directory or ``.db3``/``.mcap``) bag, through the
+    pure-Python `rosbags` library; the header stamps give the time grid."""
     path = pathlib.Path(path)
     try:
         from rosbags.highlevel import AnyReader
@@ -260,32 +618,50 @@ def read_bag(path, topic=None) -> Record:
                 have = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
                 _fail(path, f"has no sensor_msgs/Imu topic{' ' + repr(topic) if topic else ''}; topics: {have}")
             conn = imus[0]
-            t, w = [], []
+            t, v = [], []
             for c, _, raw in reader.messages(connections=[conn]):
                 msg = reader.deserialize(raw, c.msgtype)
-                t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                av = msg.angular_velocity
-                w.append((av.x, av.y, av.z))
+                t.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
+                av, la = msg.angular_velocity, msg.linear_acceleration
+                v.append((av.x, av.y, av.z, la.x, la.y, la.z))
     except FileFormatError:
         raise
     except Exception as exc:
         _fail(path, f"is not a readable ROS bag ({type(exc).__name__}: {exc})")
-    if len(w) < 3:
-        _fail(path, f"topic {conn.topic!r} has only {len(w)} messages")
-    w = np.asarray(w, dtype=float)
-    rate = rate_from_times(np.asarray(t), path, f"header stamps of {conn.topic!r}")
-    return Record({"wx_rad_s": w[:, 0].copy(), "wy_rad_s": w[:, 1].copy(), "wz_rad_s": w[:, 2].copy()}, rate, str(path),
-                  [f"topic {conn.topic}, rate {rate:.6g} Hz from header stamps"])
+    if len(v) < 3:
+        _fail(path, f"topic {conn.topic!r} has only {len(v)} messages")
+    v = np.asarray(v, dtype=float)
+    ns = np.asarray(t, dtype=np.int64)
+    order = np.argsort(ns, kind="stable")  # bags store messages by receive time; the grid is the stamps'
+    ns, v = ns[order], v[order]
+    arrays = {name: np.ascontiguousarray(v[:, j]) for j, name in enumerate(IMU_COLUMNS)}
+    stamps = ((ns - ns[0]).astype(np.float64) * 1e-9, f"header stamps of {conn.topic!r}")
+    return _assemble(path, arrays, fmt="bag", ignore_time=ignore_time, units=dict(IMU_COLUMNS), defined=True,
+                     topic=conn.topic, stamps=stamps, notes=[f"topic {conn.topic} (sensor_msgs/Imu: rad/s and m/s^2)"])
 
 
-def read(path, *, time_column=None, topic=None) -> Record:
-    """Read `path` by its kind (extension, magic bytes)."""
+def read(path, *, time_column=None, topic=None, time_unit=None, ignore_time=False) -> Record:
+    """Read `path` by its kind (extension, magic bytes).
+
+    Parameters
+    ----------
+    path : path-like
+    time_column : str, optional
+        The time column (default: one named t, time, timestamp, ..., or a datetime column).
+    topic : str, optional
+        ROS bag topic (default: the first ``sensor_msgs/Imu``).
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        Unit of the time column when its name does not say (see :func:`clock_seconds`).
+    ignore_time : bool, default False
+        Ignore the time column or stamps: the rows are taken as uniform samples (the caller
+        gives the rate).
+    """
     path = pathlib.Path(path)
     if not path.exists():
         _fail(path, "no such file or directory")
     if path.is_dir():
         if (path / "metadata.yaml").exists():
-            return read_bag(path, topic)
+            return read_bag(path, topic, ignore_time)
         _fail(path, "is a directory (a ROS 2 bag directory needs its metadata.yaml)")
     if path.stat().st_size == 0:
         _fail(path, "is empty")
@@ -294,19 +670,21 @@ def read(path, *, time_column=None, topic=None) -> Record:
     if head.startswith(b"\x93NUMPY") or path.suffix.lower() == ".npy":
         return read_npy(path)
     if head.startswith(b"PAR1") or path.suffix.lower() in (".parquet", ".pq"):
-        return read_parquet(path, time_column)
+        return read_parquet(path, time_column, time_unit, ignore_time)
     if head.startswith(b"#ROSBAG") or path.suffix.lower() in (".bag", ".db3", ".mcap"):
-        return read_bag(path, topic)
-    return read_text(path, time_column)
+        return read_bag(path, topic, ignore_time)
+    return read_text(path, time_column, time_unit, ignore_time)
 
 
 def write_csv(path, columns: dict, header=True):
-    """Write columns as CSV (used by ``dynavar simulate``)."""
+    """Write columns as CSV (used by ``dynavar simulate``), 17 significant digits: every double
+    reads back exactly (an integrated angle or a large bias keeps its last bits)."""
     names = list(columns)
     arr = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     buf = io.StringIO()
-    np.savetxt(buf, arr, delimiter=",", header=",".join(names) if header else "", comments="", fmt="%.10g")
+    np.savetxt(buf, arr, delimiter=",", header=",".join(names) if header else "", comments="", fmt="%.17g")
     pathlib.Path(path).write_text(buf.getvalue())
 
 
-__all__ = ["Record", "FileFormatError", "read", "read_text", "read_npy", "read_parquet", "read_bag", "rate_from_times", "write_csv"]
+__all__ = ["Record", "FileFormatError", "read", "read_text", "read_npy", "read_parquet", "read_bag", "rate_from_times",
+           "regrid", "clock_seconds", "write_csv"]

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidArgumentError
-from .units import TERMS, check_units, report_units, to_rad_per_s_factor, to_report_factor
+from .units import TERMS, check_units, report_units, sensor_of, to_report_factor, to_si_factor
 
 _LN2PI = 2.0 * math.log(2.0) / math.pi
 
@@ -206,9 +206,11 @@ class NoiseFit:
     uncertainty : dict
         One standard error per term (NaN where the term is inactive); see the module notes.
     units : dict
-        Report unit of each coefficient.
-    rate_units : str
-        Unit of the rate data.
+        Report unit of each coefficient (see :mod:`dynavar.units`); with ``rate_units=None`` the
+        data's own unit ``u`` with time in seconds (N in u*sqrt(s), B in u, K in u/sqrt(s), ...).
+    rate_units : str or None
+        Unit of the rate data; None when it was not given (the coefficients are then in the
+        data's own unit).
     method : str
         "wnnls" (weighted non-negative least squares) or "slopes" (asymptote read-off).
     """
@@ -220,7 +222,7 @@ class NoiseFit:
     R: float | np.ndarray
     uncertainty: dict
     units: dict
-    rate_units: str
+    rate_units: str | None
     method: str
     terms: str = TERMS
     weights: str = "edf"
@@ -239,14 +241,24 @@ class NoiseFit:
         c = np.array([self._internal[k] for k in TERMS], dtype=float)
         return np.sqrt(design(taus) @ (c**2).T)
 
+    @property
+    def sensor(self) -> str | None:
+        """"gyro" or "accel" from the rate unit (None for "1" or no unit)."""
+        return sensor_of(self.rate_units)
+
     def to_kalibr(self) -> dict:
-        """Kalibr IMU noise parameters: ``gyroscope_noise_density`` = N in rad/s/sqrt(Hz) and
-        ``gyroscope_random_walk`` = K in rad/s^2/sqrt(Hz)."""
-        f = to_rad_per_s_factor(self.rate_units)
-        return {
-            "gyroscope_noise_density": self._internal["N"] * f,
-            "gyroscope_random_walk": self._internal["K"] * f,
-        }
+        """Kalibr's IMU noise parameters (its definitions, SI units per sqrt(Hz)).
+
+        A gyroscope gives ``gyroscope_noise_density`` = N in rad/s/sqrt(Hz) and
+        ``gyroscope_random_walk`` = K in rad/s^2/sqrt(Hz); an accelerometer
+        ``accelerometer_noise_density`` = N in m/s^2/sqrt(Hz) and ``accelerometer_random_walk``
+        = K in m/s^3/sqrt(Hz). A term the fit put at zero is None (not resolved), never 0.
+        Refused without a physical unit (``units=None`` or ``"1"``).
+        """
+        f = to_si_factor(self.rate_units)
+        prefix = "gyroscope" if self.sensor == "gyro" else "accelerometer"
+        value = lambda k: float(np.asarray(self._internal[k]) * f) if np.all(np.asarray(self._internal[k]) > 0) else None  # noqa: E731
+        return {f"{prefix}_noise_density": value("N"), f"{prefix}_random_walk": value("K")}
 
 
 def _make_fit(internal: dict, sd_internal: dict, units: str, method: str, terms: str, weights: str) -> NoiseFit:
@@ -296,7 +308,7 @@ def _check_curve(taus: np.ndarray, devs: np.ndarray) -> None:
         )
 
 
-def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method="wnnls", alpha=None) -> NoiseFit:
+def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wnnls", alpha=None) -> NoiseFit:
     """Fit the IEEE-952 coefficients to a deviation curve.
 
     Parameters
@@ -309,8 +321,11 @@ def fit_noise(res, devs=None, *, edf=None, units="deg/h", terms="QNBKR", method=
     edf : array_like, optional
         Equivalent degrees of freedom per tau (bare arrays only). Without it the fit weights by
         relative error alone and warns that the weights are approximate.
-    units : {"deg/h", "deg/s", "rad/s", "1"}, default "deg/h"
-        Unit of the rate data.
+    units : str, optional
+        Unit of the data: an angular rate ("deg/h", "deg/s", "rad/s"), an acceleration
+        ("m/s^2", "g"), an angle or velocity for angle data ("deg", "rad", "m/s"), or "1"; any
+        spelling of :data:`dynavar.units.ALIASES` ("dps", "rad s^-1", ...). None (the default)
+        assumes none: the coefficients stay in the data's own unit and ``fit.units`` says so.
     terms : str, default "QNBKR"
         Which terms to fit.
     method : {"wnnls", "slopes"}, default "wnnls"

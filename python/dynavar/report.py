@@ -53,23 +53,30 @@ def _plotly_surface(a, include_js: bool) -> str:
     return pio.to_html(fig, full_html=False, include_plotlyjs=include_js, div_id=f"surface-{abs(hash(a.name))}")
 
 
-def render(results, record, rate, opts, figures, fig_dir) -> str:
+def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>dynavar report: {html.escape(pathlib.Path(record.source).name)}</title>",
              f"<style>{CSS}</style></head><body>",
              f"<h1>dynavar report: {html.escape(pathlib.Path(record.source).name)}</h1>",
              f"<p>{record.n} samples per axis at {rate:.6g} Hz ({record.n / rate:.6g} s), axes: "
              f"{', '.join(html.escape(a.name) for a in results)}. Method: <b>{html.escape(opts.method)}</b>. "
              f"dynavar {html.escape(__version__)}, {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}.</p>"]
+    sampling = sampling or getattr(record, "sampling", None) or {}
+    if sampling:
+        jitter = sampling.get("max_jitter_s")
+        parts.append(f"<h2>Sampling</h2><table class='sampling'><tr><th class='l'>rate</th><td>{rate:.6g} Hz</td></tr>"
+                     f"<tr><th class='l'>from</th><td class='l'>{html.escape(str(sampling.get('rate_source', '')))}</td></tr>"
+                     f"<tr><th class='l'>missing samples</th><td>{int(sampling.get('missing', 0))} (grid points without a time stamp, analysed as gaps)</td></tr>"
+                     f"<tr><th class='l'>largest jitter</th><td>{'-' if jitter is None else f'{jitter:.3g} s'}</td></tr></table>")
     # summary table
-    parts.append("<h2>Summary</h2><table><tr><th class='l'>axis</th><th class='l'>unit</th>")
-    first = results[0].fit
+    parts.append("<h2>Summary</h2><table><tr><th class='l'>axis</th><th class='l'>sensor</th><th class='l'>unit</th>")
     for k in TERMS:
-        parts.append(f"<th>{k} [{html.escape(first.units[k])}]</th>")
+        parts.append(f"<th>{k}</th>")
     parts.append("<th class='l'>over time (median, 5-95 %)</th><th class='l'>verdict</th></tr>")
     for a in results:
-        parts.append(f"<tr><td class='l'>{html.escape(a.name)}</td><td class='l'>{html.escape(a.units)}</td>")
+        sensor = a.axis.sensor if getattr(a, "axis", None) is not None and a.axis.sensor else "-"
+        parts.append(f"<tr><td class='l'>{html.escape(a.name)}</td><td class='l'>{html.escape(sensor)}</td><td class='l'>{html.escape(a.units)}</td>")
         for k in TERMS:
-            parts.append(f"<td>{_fmt(getattr(a.fit, k))} &plusmn; {_fmt(a.fit.uncertainty[k])}</td>")
+            parts.append(f"<td>{_fmt(getattr(a.fit, k))} &plusmn; {_fmt(a.fit.uncertainty[k])} {html.escape(a.fit.units[k])}</td>")
         spread = ""
         if a.dfit is not None:
             spread = "; ".join(

@@ -1,0 +1,407 @@
+"""Real IMU recordings in, trustworthy coefficients out: formats, clocks, units, accelerometers
+and Kalibr's file. Every file is written here from one seeded simulated record with known
+coefficients; each format must give the coefficients of the same record read from a plain
+deg/s CSV (within 1 %, N and B), or exit 2 with one line that names what to fix."""
+
+import json
+import math
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+import dynavar
+from dynavar import simulate
+from dynavar.cli import main
+from dynavar.io import FileFormatError, clock_seconds, read, regrid
+from dynavar.units import G0, column_suffix, parse_unit, unit_from_name
+
+RATE = 100.0
+N_SAMPLES = 60_000
+RAD = math.pi / 180.0
+
+
+@pytest.fixture(scope="module")
+def record():
+    """Three gyro axes (deg/s) and three accelerometer axes (m/s^2), with angle random walk,
+    bias instability and a rate random walk strong enough to be resolved in 600 s."""
+    gyro = np.column_stack([simulate.gyro(N_SAMPLES, RATE, N=0.3, B=3.0, K=40.0, units="deg/s", seed=10 + i).data for i in range(3)])
+    acc = np.column_stack([simulate.gyro(N_SAMPLES, RATE, N=0.05, B=20.0, K=20.0, units="m/s^2", seed=20 + i).data for i in range(3)])
+    acc[:, 2] += 9.81
+    return gyro, acc
+
+
+def analyze(path, capsys, *extra):
+    out = pathlib.Path(path).with_suffix(".out")
+    code = main(["analyze", str(path), "--method", "static", "--out", str(out), "--quiet", *map(str, extra)])
+    _, err = capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text()) if code == 0 else None
+    return code, err, summary, out
+
+
+def coeffs(summary, axis, sensor="gyro"):
+    c = summary["axes"][axis]["static"]["coefficients"]
+    return c["N"]["value"], c["B"]["value"]
+
+
+@pytest.fixture(scope="module")
+def reference(record, tmp_path_factory):
+    """N and B of each gyro axis from a plain deg/s CSV with a time column in seconds."""
+    gyro, _ = record
+    d = tmp_path_factory.mktemp("ref")
+    dynavar.io.write_csv(d / "plain.csv", {"time": np.arange(N_SAMPLES) / RATE, **{f"g{a}": gyro[:, i] for i, a in enumerate("xyz")}})
+    out = d / "out"
+    assert main(["analyze", str(d / "plain.csv"), "--units", "deg/s", "--method", "static", "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    return {a: coeffs(s, f"g{a}") for a in "xyz"}
+
+
+def same(got, want, rel=0.01):
+    assert got[0] == pytest.approx(want[0], rel=rel) and got[1] == pytest.approx(want[1], rel=rel), (got, want)
+
+
+def fails(code, err, pattern):
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert re.search(pattern, lines[0]), lines[0]
+
+
+# --- the unit table ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, canon",
+    [("deg/s", "deg/s"), ("dps", "deg/s"), ("DPS", "deg/s"), ("deg_s", "deg/s"), ("rad s^-1", "rad/s"), ("rad/s", "rad/s"),
+     ("radps", "rad/s"), ("deg/h", "deg/h"), ("dph", "deg/h"), ("m s^-2", "m/s^2"), ("mps2", "m/s^2"), ("m/s^2", "m/s^2"),
+     ("g", "g"), ("deg", "deg"), ("rad", "rad"), ("1", "1"), ("furlong/fortnight", None), ("rps", None)],
+)
+def test_unit_spellings(text, canon):
+    u = parse_unit(text)
+    assert (u.name if u else None) == canon
+
+
+@pytest.mark.parametrize(
+    "name, canon",
+    [("gx_dps", "deg/s"), ("rate_degps", "deg/s"), ("wx_deg_s", "deg/s"), ("wx_radps", "rad/s"), ("wx_rad_s", "rad/s"),
+     ("gz_degph", "deg/h"), ("w_RS_S_x [rad s^-1]", "rad/s"), ("gyro x [deg/s]", "deg/s"), ("gx (deg/h)", "deg/h"),
+     ("ax_mps2", "m/s^2"), ("a_RS_S_y [m s^-2]", "m/s^2"), ("ax_g", "g"), ("angle_deg", "deg"), ("theta_rad", "rad"),
+     ("x", None), ("gx", None), ("temperature", None), ("time_s", None), ("degrees", None)],
+)
+def test_units_from_column_names(name, canon):
+    u = unit_from_name(name)
+    assert (u.name if u else None) == canon
+
+
+def test_api_and_cli_accept_the_same_spellings(tmp_path, capsys):
+    y = simulate.gyro(20_000, RATE, N=0.3, units="deg/s", seed=1).data
+    a = dynavar.fit_noise(dynavar.oadev(y, rate=RATE), units="dps")
+    b = dynavar.fit_noise(dynavar.oadev(y, rate=RATE), units="deg/s")
+    assert a.N == b.N and a.rate_units == "deg/s"
+    np.save(tmp_path / "y.npy", y)
+    code, err, s, _ = analyze(tmp_path / "y.npy", capsys, "--rate", RATE, "--units", "dps")
+    assert code == 0, err
+    assert s["axes"]["col1"]["static"]["coefficients"]["N"]["value"] == pytest.approx(b.N, rel=1e-12)
+
+
+# --- no unit: never assumed ---------------------------------------------------------------------
+
+
+def test_fit_without_units_stays_in_the_data_unit(record):
+    gyro, _ = record
+    res = dynavar.oadev(gyro[:, 0], rate=RATE)
+    raw = dynavar.fit_noise(res)
+    dps = dynavar.fit_noise(res, units="deg/s")
+    assert raw.rate_units is None and raw.units["N"] == "u*sqrt(s)" and raw.units["B"] == "u" and raw.units["K"] == "u/sqrt(s)"
+    # the data's own unit: N in deg/s*sqrt(s) is N in deg/sqrt(h) divided by 60
+    assert raw.N == pytest.approx(dps.N / 60.0, rel=1e-12)
+    assert raw.B == pytest.approx(dps.B / 3600.0, rel=1e-12)
+    with pytest.raises(dynavar.DynavarError, match="needs the data's physical unit"):
+        raw.to_kalibr()
+    with pytest.raises(dynavar.DynavarError, match="to_kalibr"):
+        dynavar.fit_noise(res, units="1").to_kalibr()
+
+
+def test_columns_without_a_unit_are_refused(record, tmp_path, capsys):
+    gyro, _ = record
+    dynavar.io.write_csv(tmp_path / "xyz.csv", {"time": np.arange(N_SAMPLES) / RATE, "x": gyro[:, 0], "y": gyro[:, 1], "z": gyro[:, 2]})
+    code, err, _, out = analyze(tmp_path / "xyz.csv", capsys)
+    fails(code, err, r"xyz\.csv: column 'x' states no unit; give --units")
+    assert not out.exists()
+
+
+# --- clocks ---------------------------------------------------------------------------------------
+
+
+def test_simulator_round_trip_for_every_unit(tmp_path, capsys):
+    for unit in ("deg/s", "deg/h", "rad/s", "m/s^2", "g", "1"):
+        f = tmp_path / f"sim_{column_suffix(unit)}.csv"
+        code = main(["simulate", "gyro", "--n", "40000", "--rate", "100", "--N", "0.5", "--B", "2", "--units", unit, "--seed", "3", "--out", str(f)])
+        assert code == 0
+        capsys.readouterr()
+        code, err, s, _ = analyze(f, capsys)
+        assert code == 0, (unit, err)
+        (name,) = s["axes"]
+        assert s["axes"][name]["data_unit"] == parse_unit(unit).name
+        assert s["rate_hz"] == pytest.approx(100.0, rel=1e-9)
+        # the simulated N comes back (in that unit's report unit) within the scatter of a 400 s record
+        assert s["axes"][name]["static"]["coefficients"]["N"]["value"] == pytest.approx(0.5, rel=0.08), unit
+
+
+@pytest.mark.parametrize("scale, name", [(1, "time_s"), (1000, "time_ms"), (10**6, "time_us"), (10**9, "time_ns"), (10**9, "timestamp [ns]")])
+def test_integer_and_float_time_columns_in_any_unit(record, reference, tmp_path, capsys, scale, name):
+    gyro, _ = record
+    t = np.arange(N_SAMPLES) * (scale // 100) + 1_700_000_000 * scale if scale > 1 else np.arange(N_SAMPLES) / RATE
+    lines = [f"{name},gx_dps"] + [f"{int(ti) if scale > 1 else float(ti)!r},{float(v)!r}" for ti, v in zip(t, gyro[:, 0])]
+    f = tmp_path / "t.csv"
+    f.write_text("\n".join(lines) + "\n")
+    code, err, s, _ = analyze(f, capsys)
+    assert code == 0, err
+    assert s["rate_hz"] == pytest.approx(RATE, rel=1e-9)
+    assert s["sampling"]["missing"] == 0
+    same(coeffs(s, "gx_dps"), reference["x"], rel=1e-6)
+
+
+def test_epoch_nanoseconds_are_recognised_from_the_values():
+    t = 1_700_000_000_000_000_000 + np.arange(100) * 10_000_000
+    rel, how = clock_seconds("time", t, "f")
+    assert "ns" in how and rel[1] == pytest.approx(0.01)
+    with pytest.raises(FileFormatError, match="whole numbers without a unit"):
+        clock_seconds("time", np.arange(100) * 10, "f")
+    rel, how = clock_seconds("time", np.arange(100) * 10, "f", time_unit="ms")
+    assert rel[1] == pytest.approx(0.01)
+
+
+def test_parquet_datetime_timestamps(record, reference, tmp_path, capsys):
+    pd = pytest.importorskip("pandas")
+    gyro, _ = record
+    df = pd.DataFrame({"timestamp": pd.date_range("2026-01-01", periods=N_SAMPLES, freq="10ms"), "gx_dps": gyro[:, 0]})
+    df.to_parquet(tmp_path / "imu.parquet")
+    code, err, s, _ = analyze(tmp_path / "imu.parquet", capsys)
+    assert code == 0, err
+    assert s["rate_hz"] == pytest.approx(RATE, rel=1e-9)
+    same(coeffs(s, "gx_dps"), reference["x"], rel=1e-6)
+
+
+def test_regrid_absorbs_jitter_and_marks_dropped_samples():
+    rng = np.random.default_rng(5)
+    n = 5000
+    t = np.arange(n) * 0.01 * (1 + 2e-6) + rng.uniform(-0.002, 0.002, n)  # +-0.2 intervals of jitter, a drifting clock
+    keep = np.ones(n, bool)
+    keep[[100, 2000, 2001]] = False
+    y = rng.standard_normal(n)
+    cols, sampling = regrid(t[keep], {"y": y[keep]}, "f", "stamps")
+    assert sampling["missing"] == 3
+    assert sampling["rate_hz"] == pytest.approx(100 / (1 + 2e-6), rel=1e-6)
+    # measured from the fitted grid, whose origin and interval carry an error of ~3e-5 s here
+    assert 0.0019 < sampling["max_jitter_s"] <= 0.002 + 1e-4
+    out = cols["y"]
+    assert len(out) == n and np.isnan(out[[100, 2000, 2001]]).all()
+    np.testing.assert_array_equal(out[keep], y[keep])
+
+
+@pytest.mark.parametrize(
+    "t, pattern",
+    [
+        (np.r_[0.0, 0.01, 0.02, 0.02, 0.03, 0.04], r"repeats at sample 3 \(row 4\)"),
+        (np.r_[0.0, 0.01, 0.02, 0.015, 0.03, 0.04], r"goes backwards at sample 3 \(row 4\)"),
+        (np.r_[0.0, 0.01, 0.02, 0.0335, 0.04, 0.05], r"off the uniform grid"),
+    ],
+)
+def test_bad_stamps_name_the_row(t, pattern):
+    with pytest.raises(FileFormatError, match=pattern):
+        regrid(t, {"y": np.zeros(len(t))}, "f", "stamps")
+
+
+def test_rate_that_contradicts_the_time_column(record, tmp_path, capsys):
+    gyro, _ = record
+    dynavar.io.write_csv(tmp_path / "f.csv", {"time": np.arange(N_SAMPLES) / RATE, "gx_dps": gyro[:, 0]})
+    code, err, _, _ = analyze(tmp_path / "f.csv", capsys, "--rate", 200)
+    fails(code, err, r"--rate 200 disagrees with the time column 'time' .*\(100 Hz\); leave --rate out, or pass --ignore-time")
+    code, err, s, _ = analyze(tmp_path / "f.csv", capsys, "--rate", 100.05)  # 0.05 %: within tolerance, the time column wins
+    assert code == 0 and s["rate_hz"] == pytest.approx(100.0)
+    code, err, s, _ = analyze(tmp_path / "f.csv", capsys, "--rate", 200, "--ignore-time")
+    assert code == 0, err
+    assert s["rate_hz"] == 200 and s["sampling"]["rate_source"] == "--rate"
+
+
+# --- formats ---------------------------------------------------------------------------------------
+
+
+def _euroc(path, gyro, acc, rate=200.0):
+    t0 = 1_403_636_579_758_555_392
+    lines = ["#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]"]
+    step = int(round(1e9 / rate))
+    for i in range(len(gyro)):
+        w = gyro[i] * RAD
+        lines.append(f"{t0 + i * step}," + ",".join(repr(float(v)) for v in (*w, *acc[i])))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_euroc_file_gives_gyro_and_accel_and_a_complete_kalibr_file(record, reference, tmp_path, capsys):
+    gyro, acc = record
+    _euroc(tmp_path / "imu0.csv", gyro, acc, rate=RATE)
+    code, err, s, out = analyze(tmp_path / "imu0.csv", capsys)
+    assert code == 0, err
+    assert s["format"] == "euroc" and s["rate_hz"] == pytest.approx(RATE, rel=1e-9)
+    gx = "w_RS_S_x [rad s^-1]"
+    assert set(s["axes"]) == {gx, "w_RS_S_y [rad s^-1]", "w_RS_S_z [rad s^-1]", "a_RS_S_x [m s^-2]", "a_RS_S_y [m s^-2]", "a_RS_S_z [m s^-2]"}
+    assert s["axes"][gx]["sensor"] == "gyro" and s["axes"]["a_RS_S_x [m s^-2]"]["sensor"] == "accel"
+    same(coeffs(s, gx), reference["x"], rel=1e-6)
+    k = _yaml(out / "kalibr.yaml")
+    for key in ("gyroscope_noise_density", "gyroscope_random_walk", "accelerometer_noise_density", "accelerometer_random_walk"):
+        assert isinstance(k[key], float) and k[key] > 0, key
+    assert k["rostopic"] == "/imu0" and k["update_rate"] == pytest.approx(RATE)
+    # Kalibr's definitions: N in rad/s/sqrt(Hz) = N[deg/sqrt(h)] / 60 * pi/180 (largest axis)
+    assert k["gyroscope_noise_density"] == pytest.approx(max(coeffs(s, f"w_RS_S_{a} [rad s^-1]")[0] for a in "xyz") / 60 * RAD, rel=1e-5)
+    # accelerometer: N in m/s^2/sqrt(Hz) = N[m/s/sqrt(h)] / 60; the simulated 0.05 m/s/sqrt(h) comes back
+    an = [s["axes"][f"a_RS_S_{a} [m s^-2]"]["static"]["coefficients"]["N"] for a in "xyz"]
+    assert an[0]["unit"] == "m/s/sqrt(h)"
+    assert all(v["value"] == pytest.approx(0.05, rel=0.1) for v in an)
+    assert k["accelerometer_noise_density"] == pytest.approx(max(v["value"] for v in an) / 60, rel=1e-5)
+    # a unit given for a format that defines its own is a contradiction
+    code, err, _, _ = analyze(tmp_path / "imu0.csv", capsys, "--units", "deg/s")
+    fails(code, err, r"is in rad/s by the format \(euroc\); --units deg/s contradicts it")
+
+
+def _yaml(path):
+    out = {}
+    for line in path.read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            k, v = (x.strip() for x in line.split(":", 1))
+            try:
+                out[k] = float(v)
+            except ValueError:
+                out[k] = v
+    return out
+
+
+def test_rostopic_csv_with_text_columns(record, reference, tmp_path, capsys):
+    gyro, acc = record
+    head = ("%time,field.header.seq,field.header.stamp,field.header.frame_id,field.orientation.x,field.orientation.y,"
+            "field.orientation.z,field.orientation.w,field.angular_velocity.x,field.angular_velocity.y,field.angular_velocity.z,"
+            "field.linear_acceleration.x,field.linear_acceleration.y,field.linear_acceleration.z")
+    lines = [head]
+    t0 = 1_600_000_000_000_000_000
+    for i in range(N_SAMPLES):
+        stamp = t0 + i * 10_000_000
+        w = gyro[i] * RAD
+        lines.append(f"{stamp + 3_000_000 + (i % 7) * 100_000},{i},{stamp},imu_link,0,0,0,1," + ",".join(repr(float(v)) for v in (*w, *acc[i])))
+    (tmp_path / "imu.csv").write_text("\n".join(lines) + "\n")
+    code, err, s, _ = analyze(tmp_path / "imu.csv", capsys)
+    assert code == 0, err
+    assert s["format"] == "rostopic"
+    assert "field.header.stamp" in s["sampling"]["rate_source"] and s["sampling"]["max_jitter_s"] < 1e-9
+    assert set(s["axes"]) == {f"field.angular_velocity.{a}" for a in "xyz"} | {f"field.linear_acceleration.{a}" for a in "xyz"}
+    same(coeffs(s, "field.angular_velocity.x"), reference["x"], rel=1e-6)
+    # the text column is refused only when chosen
+    code, err, _, _ = analyze(tmp_path / "imu.csv", capsys, "--column", "field.header.frame_id")
+    fails(code, err, r"column 'field.header.frame_id' holds text")
+
+
+def test_semicolons_with_decimal_commas(record, reference, tmp_path, capsys):
+    gyro, _ = record
+    lines = ["time;gx_dps"] + [f"{i / RATE:.2f};{v:.17g}".replace(".", ",") for i, v in enumerate(gyro[:, 0])]
+    (tmp_path / "de.csv").write_text("\n".join(lines) + "\n")
+    code, err, s, _ = analyze(tmp_path / "de.csv", capsys)
+    assert code == 0, err
+    same(coeffs(s, "gx_dps"), reference["x"], rel=1e-9)
+
+
+def test_angle_columns_are_analysed_as_angles(record, reference, tmp_path, capsys):
+    gyro, _ = record
+    angle = np.concatenate([[0.0], np.cumsum(gyro[:, 0]) / RATE])
+    dynavar.io.write_csv(tmp_path / "a.csv", {"time": np.arange(N_SAMPLES + 1) / RATE, "angle_deg": angle})
+    code, err, s, _ = analyze(tmp_path / "a.csv", capsys)
+    assert code == 0, err
+    e = s["axes"]["angle_deg"]
+    assert e["data_type"] == "phase" and e["units"] == "deg/s" and e["data_unit"] == "deg"
+    assert coeffs(s, "angle_deg")[0] == pytest.approx(reference["x"][0], rel=0.01)
+    # the deviations are those of the rate record, and so is the fit given the same noise
+    # classes (the lag-1 ACF identification on angle and on rate data may differ at a tau on
+    # the border between two classes, which moves the EDF weights: here B by about 1 %)
+    rate_res = dynavar.oadev(gyro[:, 0], rate=RATE)
+    angle_res = dynavar.oadev(angle, rate=RATE, data_type="angle")
+    np.testing.assert_allclose(e["static"]["devs"], rate_res.devs, rtol=1e-12)
+    alpha = dynavar.confidence(rate_res).alpha
+    fa = dynavar.fit_noise(angle_res, units="deg", alpha=alpha)
+    fr = dynavar.fit_noise(rate_res, units="deg/s", alpha=alpha)
+    assert fa.N == pytest.approx(fr.N, rel=1e-9) and fa.B == pytest.approx(fr.B, rel=1e-9)
+    # an angle column given a rate unit, or --data-type angle with a rate unit, is refused
+    dynavar.io.write_csv(tmp_path / "b.csv", {"time": np.arange(N_SAMPLES + 1) / RATE, "angle_x": angle})
+    code, err, _, _ = analyze(tmp_path / "b.csv", capsys, "--units", "deg/s")
+    fails(code, err, r"column 'angle_x' says it holds angles, but its unit deg/s is a rate")
+    code, err, _, _ = analyze(tmp_path / "b.csv", capsys, "--units", "deg/s", "--data-type", "angle")
+    fails(code, err, r"--data-type angle needs an angle unit")
+
+
+# --- bags -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ros1", [True, False])
+def test_jittered_bag_with_dropped_messages(record, reference, tmp_path, capsys, ros1):
+    pytest.importorskip("rosbags")
+    from bagutil import write_bag
+
+    gyro, acc = record
+    rng = np.random.default_rng(7)
+    t = np.arange(N_SAMPLES) / RATE + rng.uniform(-2e-4, 2e-4, N_SAMPLES) + 1000.0
+    keep = np.ones(N_SAMPLES, bool)
+    keep[[1234, 40_000]] = False
+    path = tmp_path / ("imu.bag" if ros1 else "imu_ros2")
+    write_bag(path, gyro[keep] * RAD, RATE, ros1, times=t[keep], acc=acc[keep], topic="/imu0/data")
+    code, err, s, out = analyze(path, capsys)
+    assert code == 0, err
+    assert s["sampling"]["missing"] == 2 and s["sampling"]["max_jitter_s"] < 2.1e-4
+    assert s["rate_hz"] == pytest.approx(RATE, rel=1e-6)
+    assert s["axes"]["wx_rad_s"]["units"] == "rad/s" and s["axes"]["ax_mps2"]["sensor"] == "accel"
+    # the same record from a plain deg/s CSV with the two dropped samples as empty cells
+    plain = tmp_path / "plain.csv"
+    lines = ["time,gx_dps"] + [f"{i / RATE!r},{'' if not keep[i] else repr(float(gyro[i, 0]))}" for i in range(N_SAMPLES)]
+    plain.write_text("\n".join(lines) + "\n")
+    c2, e2, s2, _ = analyze(plain, capsys)
+    assert c2 == 0, e2
+    same(coeffs(s, "wx_rad_s"), coeffs(s2, "gx_dps"), rel=1e-6)
+    k = _yaml(out / "kalibr.yaml")
+    assert k["rostopic"] == "/imu0/data"
+    for key in ("gyroscope_noise_density", "gyroscope_random_walk", "accelerometer_noise_density", "accelerometer_random_walk"):
+        assert k[key] > 0, key
+    # sensor_msgs/Imu is rad/s by definition
+    code, err, _, _ = analyze(path, capsys, "--units", "deg/s")
+    fails(code, err, r"is in rad/s by the format \(bag\); --units deg/s contradicts it")
+
+
+# --- accelerometers and Kalibr ----------------------------------------------------------------------
+
+
+def test_accelerometer_units_agree_between_g_and_si(record):
+    _, acc = record
+    a = acc[:, 0]
+    si = dynavar.fit_noise(dynavar.oadev(a, rate=RATE), units="m/s^2")
+    g = dynavar.fit_noise(dynavar.oadev(a / G0, rate=RATE), units="g")
+    for term in "NBK":
+        assert getattr(g, term) == pytest.approx(getattr(si, term), rel=1e-9), term
+    assert si.units == {"Q": "m/s", "N": "m/s/sqrt(h)", "B": "ug", "K": "m/s/h^1.5", "R": "m/s/h^2"}
+    kal = si.to_kalibr()
+    assert set(kal) == {"accelerometer_noise_density", "accelerometer_random_walk"}
+    assert kal["accelerometer_noise_density"] == pytest.approx(si.N / 60.0, rel=1e-12)
+
+
+def test_a_term_fitted_to_zero_is_not_resolved_never_zero(tmp_path, capsys):
+    # white noise only: the fit finds no rate random walk
+    y = simulate.gyro(20_000, RATE, N=0.3, units="deg/s", seed=2).data
+    dynavar.io.write_csv(tmp_path / "w.csv", {"time": np.arange(20_000) / RATE, "gx_dps": y})
+    fit = dynavar.fit_noise(dynavar.oadev(y, rate=RATE), units="deg/s", terms="NK")
+    assert fit.K == 0 and fit.to_kalibr()["gyroscope_random_walk"] is None
+    code = main(["analyze", str(tmp_path / "w.csv"), "--method", "static", "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0
+    text = (tmp_path / "o" / "kalibr.yaml").read_text()
+    if "gyroscope_random_walk:" in text.replace("# gyroscope_random_walk:", ""):
+        assert _yaml(tmp_path / "o" / "kalibr.yaml")["gyroscope_random_walk"] > 0
+    else:
+        assert "# gyroscope_random_walk: not resolved" in text
+        assert "warning: gyroscope_random_walk: not resolved" in err
+    assert not re.search(r"^\w+: 0(\.0+)?(e[+-]?0+)?\s", text, re.M)
