@@ -14,7 +14,7 @@ import pytest
 import dynavar
 from dynavar import simulate
 from dynavar.cli import main
-from dynavar.io import FileFormatError, clock_seconds, read, regrid
+from dynavar.io import FileFormatError, clock_seconds, regrid
 from dynavar.units import G0, column_suffix, parse_unit, unit_from_name
 
 RATE = 100.0

@@ -495,31 +495,42 @@ def _read_delimited(path, raw, lines, start, names, delim, decimal, locate):
             got = bad_rows[0].actual_columns
             _fail(path, f"has {got} fields where the {'header' if names else 'first row'} has {ncol} (ragged rows)", line=line)
         _fail(path, f"cannot be read as delimited text ({exc})")
+    def text_cells(name, vals):
+        conv = _numbers(vals, decimal)
+        present = np.array([v is not None for v in vals])
+        failed = present & np.isnan(conv) & ~np.array([isinstance(v, str) and v.strip().lower() == "nan" for v in vals])
+        if failed.any() and failed.sum() < present.sum():
+            i = int(np.flatnonzero(failed)[0])
+            line, c = locate(i, name)
+            _fail(path, f"non-numeric value {vals[i]!r} in column {name!r}", line=line, col=c)
+        return vals.astype(object) if failed.any() else conv
+
+    arrays = _arrow_arrays(table, text_cells)
+    return arrays, cols
+
+
+def _arrow_arrays(table, text_cells=None) -> dict:
+    """numpy arrays of an Arrow table's columns: integers without nulls as int64 (time stamps
+    keep every bit), other numbers as float64 (null -> NaN), timestamps and dates as
+    datetime64[ns], booleans and text as objects (set aside as text later).
+    `text_cells(name, values)`, when given, may turn a text column into numbers (CSV cells)."""
+    import pyarrow as pa
+
     arrays = {}
     for name in table.column_names:
         col = table.column(name)
         typ = col.type
-        if pa.types.is_string(typ) or pa.types.is_large_string(typ):
-            vals = col.to_numpy(zero_copy_only=False)
-            conv = _numbers(vals, decimal)
-            present = np.array([v is not None for v in vals])
-            failed = present & np.isnan(conv) & ~np.array([isinstance(v, str) and v.strip().lower() == "nan" for v in vals])
-            if failed.any() and failed.sum() < present.sum():
-                i = int(np.flatnonzero(failed)[0])
-                line, c = locate(i, name)
-                _fail(path, f"non-numeric value {vals[i]!r} in column {name!r}", line=line, col=c)
-            arrays[name] = vals.astype(object) if failed.any() else conv
-        elif pa.types.is_null(typ):
-            arrays[name] = np.full(len(col), np.nan)
-        elif pa.types.is_timestamp(typ):
-            arrays[name] = col.to_numpy(zero_copy_only=False)
+        if pa.types.is_timestamp(typ) or pa.types.is_date(typ):
+            arrays[name] = col.to_numpy(zero_copy_only=False).astype("datetime64[ns]")
         elif pa.types.is_integer(typ) and col.null_count == 0:
             arrays[name] = col.to_numpy()
-        elif pa.types.is_boolean(typ):
-            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=object)
-        else:
+        elif pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_null(typ) or pa.types.is_decimal(typ):
             arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.float64)
-    return arrays, cols
+        elif text_cells is not None and (pa.types.is_string(typ) or pa.types.is_large_string(typ)):
+            arrays[name] = text_cells(name, col.to_numpy(zero_copy_only=False))
+        else:
+            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=object)
+    return arrays
 
 
 def _numbers(vals, decimal: str) -> np.ndarray:
@@ -567,7 +578,6 @@ def read_parquet(path, time_column=None, time_unit=None, ignore_time=False) -> R
     """A Parquet table: numeric columns are axes, a time-named or datetime column gives the rate."""
     path = pathlib.Path(path)
     try:
-        import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         _fail(path, "reading Parquet needs pyarrow: pip install pyarrow")
@@ -577,18 +587,7 @@ def read_parquet(path, time_column=None, time_unit=None, ignore_time=False) -> R
         _fail(path, f"is not a readable Parquet file ({exc})")
     if table.num_rows == 0:
         _fail(path, f"holds no rows (columns {table.column_names})")
-    arrays = {}
-    for name in table.column_names:
-        col = table.column(name)
-        typ = col.type
-        if pa.types.is_timestamp(typ) or pa.types.is_date(typ):
-            arrays[name] = col.to_numpy(zero_copy_only=False).astype("datetime64[ns]")
-        elif pa.types.is_integer(typ) and col.null_count == 0:
-            arrays[name] = col.to_numpy()
-        elif pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_null(typ) or pa.types.is_decimal(typ):
-            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.float64)
-        else:
-            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=object)
+    arrays = _arrow_arrays(table)
     if time_column is None:
         times = [n for n, v in arrays.items() if v.dtype.kind == "M"]
         if times and not any(is_time_name(n) for n in arrays):
