@@ -225,19 +225,28 @@ def test_real_three_axis_recording(tmp_path, capsys):
     assert dt < 300
 
 
-def test_progress_bar_draws_and_stays_quiet_off_terminal(tmp_path, capsys, gyro3):
-    from dynavar.cli import Bar
+def test_progress_display_draws_and_stays_quiet_off_terminal(tmp_path, capsys, gyro3):
+    from dynavar.cli import RunProgress
 
-    b = Bar(True, "gx kdtvar")
-    b(3, 10)
-    b(10, 10)
+    run = RunProgress(True)
+    run.plan(1, True)  # 1 read + 10 for the axis + 2 for tables and report
+    assert run.bar.total == 13
+    run.step("read", 1, "gx: static")
+    run.core(2, 6, "gx: kdtvar")(3, 6)  # half of the dynamic part
+    assert run.pos == pytest.approx(5.0)
+    run.step("gx: fit", 2, "gx: done")
+    run.close()
     err = capsys.readouterr().err
-    assert "[#########" in err and "3/10 taus" in err and err.endswith("\n")
+    assert "gx: kdtvar" in err and "%" in err
+    assert [label for label, _ in run.times] == ["read", "gx: fit"] and "total" in run.profile()
     np.save(tmp_path / "a.npy", gyro3["gx_dps"])
-    code = main(["analyze", str(tmp_path / "a.npy"), "--rate", "50", "--units", "deg/s", "--out", str(tmp_path / "o")])
+    code = main(["analyze", str(tmp_path / "a.npy"), "--rate", "50", "--units", "deg/s", "--out", str(tmp_path / "o"), "--profile"])
     out, err = capsys.readouterr()
-    # stderr is not a terminal here: no bar (a warning line about an unresolved term may be there)
-    assert code == 0 and all(line.startswith("dynavar: warning:") for line in err.splitlines())
+    # stderr is not a terminal here: no bar; the profile names every part of the run
+    assert code == 0 and "|" not in err.split("dynavar: profile")[0]
+    prof = err.split("dynavar: profile (wall time of each part)\n")[1]
+    for part in ("read a.npy", "col1: static", "col1: dynamic", "col1: fit", "figures col1", "report", "total"):
+        assert part in prof, part
     assert "wrote" in out
 
 

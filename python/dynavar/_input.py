@@ -121,7 +121,30 @@ def as_taus(taus):
     return None, [float(t) for t in arr]
 
 
-def check_progress(progress) -> None:
-    """A progress callback is None or callable ``progress(done, total)``."""
-    if progress is not None and not callable(progress):
-        raise InvalidArgumentError(f"progress={progress!r} must be a callable progress(done, total) or None")
+def check_progress(progress, desc: str = "dynavar"):
+    """The progress callback for the core: None, a callable ``progress(done, total)``, or a
+    tqdm bar (``tqdm.auto``: a widget in notebooks) for ``progress=True``."""
+    if progress is None or progress is False:
+        return None
+    if progress is True:
+        return _TqdmProgress(desc)
+    if not callable(progress):
+        raise InvalidArgumentError(f"progress={progress!r} must be True, a callable progress(done, total) or None")
+    return progress
+
+
+class _TqdmProgress:
+    """``progress=True``: a tqdm.auto bar fed with the core's (done, total), closed at the end."""
+
+    def __init__(self, desc: str):
+        from tqdm.auto import tqdm
+
+        self.bar = tqdm(total=1, desc=desc, leave=False)
+
+    def __call__(self, done, total):
+        if self.bar.total != total and total:
+            self.bar.total = total
+        self.bar.n = done
+        self.bar.refresh()
+        if total and done >= total:
+            self.bar.close()

@@ -6,10 +6,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import pathlib
-import shutil
-import tempfile
 import warnings
 from dataclasses import dataclass
 
@@ -134,12 +130,17 @@ def _verdict(r, dfit, terms) -> str:
     return "stationary within the scatter of the per-window fits"
 
 
-def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None) -> AxisResult:
+def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None, step=None) -> AxisResult:
+    """The static curve with intervals and fit, then the dynamic surface and its per-window
+    fits. `progress(done, total)` follows the dynamic evaluation; `step(label)` is called as
+    each part ends ("static", "dynamic", "fit": for a profile and a progress display)."""
+    step = step or (lambda label: None)
     name, units, dt = axis.name, axis.units, axis.data_type
     static = oadev(y, rate=rate, data_type=dt, taus="octave")
     ci = confidence(static)
     fit = fit_noise(static, units=units, terms=TERMS, alpha=ci.alpha)  # the classes the intervals used
     res = AxisResult(name, units, y, static, ci, fit, axis=axis)
+    step("static")
     if opts.method == "static":
         res.verdict = _verdict(None, None, TERMS)
         return res
@@ -157,12 +158,14 @@ def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None) -> AxisResul
             hi = hi if hi is not None else max(dhi, lo)
         r = kdtvar(y, rate=rate, data_type=dt, min_window=lo, max_window=hi, window_step=opts.window_step,
                    threshold=opts.threshold, hop=opts.hop, progress=progress)
+    step("dynamic")
     terms = "QNBK" if len(r.taus) >= 6 else "NB"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         dfit = r.fit_noise(units=units, terms=terms)
     res.dynamic, res.dfit = r, dfit
     res.verdict = _verdict(r, dfit, terms)
+    step("fit")
     return res
 
 
@@ -174,7 +177,7 @@ def _json_default(o):
     raise TypeError(type(o))
 
 
-def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=None, sampling=None):
+def write_outputs(results, record, rate, opts: Options, out_dir, step=None, sampling=None):
     """Write every output into a temporary directory beside `out_dir`, then move them in.
 
     `sampling` is summary.json's ``sampling`` entry: ``rate_hz``, ``rate_source``, ``missing``,
@@ -183,14 +186,15 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
 
     warnings.filterwarnings("ignore", module="matplotlib")
 
-    out = pathlib.Path(out_dir)
-    parent = out.parent if out.parent != pathlib.Path("") else pathlib.Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=".dynavar-", dir=parent))
-    try:
+    from .outdir import Staging
+
+    step = step or (lambda label: None)
+    stage = Staging(out_dir)
+    with stage as tmp:
         figures = {}
+        used = set()
         for a in results:
-            safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in a.name)
+            safe = _file_stem(a.name, used)
             f = f"adev_{safe}.png"
             plots.save(plots.adev(a.static, a.ci, a.fit, a.units, f"{a.name}: static {a.static.estimator}"), tmp / f)
             figures.setdefault(a.name, []).append(f)
@@ -205,6 +209,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
                     f = f"{kind}_{safe}.png"
                     plots.save(fig, tmp / f)
                     figures[a.name].append(f)
+            step(f"figures {a.name}")
         # surface.csv and coefficients.csv
         with open(tmp / "surface.csv", "w", newline="") as fh:
             w = csv.writer(fh)
@@ -271,17 +276,26 @@ def write_outputs(results, record, rate, opts: Options, out_dir, progress_note=N
                             "p95": float(np.nanpercentile(getattr(f, k), 95)), "unit": f.units[k]} for k in f.terms},
                 }
             summary["axes"][a.name] = entry
-        summary["files"] = sorted(["report.html", "summary.json", "surface.csv", "coefficients.csv", "kalibr.yaml"]
-                                  + [f for fs in figures.values() for f in fs])
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+        step("tables")
         (tmp / "report.html").write_text(report.render(results, record, rate, opts, figures, tmp, sampling), encoding="utf-8")
-        # move into place
-        out.mkdir(parents=True, exist_ok=True)
-        for p in tmp.iterdir():
-            os.replace(p, out / p.name)
-        return summary
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        step("report")
+        # exactly the files of the directory
+        summary["files"] = sorted([p.name for p in tmp.iterdir()] + ["summary.json"])
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+        stage.commit()
+    return summary
+
+
+def _file_stem(name: str, used: set) -> str:
+    """A file-name stem for an axis: its name with anything but letters, digits, - and _ as _,
+    made distinct from the stems already `used` ("g.x" and "g/x" -> "g_x", "g_x_2")."""
+    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in name) or "axis"
+    k, out = 1, stem
+    while out.lower() in used:
+        k += 1
+        out = f"{stem}_{k}"
+    used.add(out.lower())
+    return out
 
 
 def kalibr_yaml(results, rate, topic=None):

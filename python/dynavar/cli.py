@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import signal
 import sys
+import threading
 import time
 
 import numpy as np
@@ -20,26 +22,56 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-class Bar:
-    """A progress bar on stderr, drawn only on a terminal and without --quiet."""
+class RunProgress:
+    """One progress display for the whole run on stderr (tqdm): reading, each axis (static
+    curve, dynamic surface as the core reports it, per-window fits), figures and report; drawn
+    only on a terminal and without --quiet. It also keeps the time of every part (--profile)."""
 
-    def __init__(self, enabled: bool, label: str = ""):
-        self.enabled = enabled
-        self.label = label
-        self.t0 = time.monotonic()
+    # units of work: reading 1; per axis: static 1, dynamic 6, fit 2, figures 1; tables and report 1
+    def __init__(self, enabled: bool):
+        from tqdm import tqdm
 
-    def __call__(self, done, total):
-        if not self.enabled:
-            return
-        width = 30
-        k = int(width * done / max(total, 1))
-        sys.stderr.write(f"\r{self.label:<24} [{'#' * k}{'.' * (width - k)}] {done}/{total} taus {time.monotonic() - self.t0:5.1f} s")
-        if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        self.bar = tqdm(total=1, disable=not enabled, file=sys.stderr, unit="", leave=False, mininterval=0,
+                        bar_format="{desc:<32} |{bar}| {percentage:3.0f}% {elapsed}<{remaining}")
+        self.t = time.perf_counter()
+        self.times = []  # (label, seconds)
+        self.pos = 0.0
+        self.bar.set_description("reading")
+
+    def plan(self, n_axes: int, dynamic: bool):
+        self.bar.total = 1 + n_axes * (1 + (8 if dynamic else 0) + 1) + 2
+        self.bar.refresh()
+
+    def _to(self, pos: float, desc: str | None = None):
+        if desc:
+            self.bar.set_description(desc, refresh=False)
+        self.bar.update(max(0.0, pos - self.pos))
+        self.pos = max(pos, self.pos)
+
+    def step(self, label: str, units: float, desc: str | None = None):
+        """A part ended: its time is recorded, the bar moves on by its units."""
+        now = time.perf_counter()
+        self.times.append((label, now - self.t))
+        self.t = now
+        self._to(self.pos + units, desc)
+
+    def core(self, base: float, span: float, desc: str):
+        """A progress(done, total) callback for a core call spanning `span` units from `base`."""
+        def cb(done, total):
+            self._to(base + span * (done / total if total else 1.0), desc)
+        return cb
+
+    def close(self):
+        self.bar.close()
+
+    def profile(self) -> str:
+        total = sum(t for _, t in self.times)
+        rows = [f"{label:<40} {t:8.3f} s {100 * t / total:5.1f} %" for label, t in self.times]
+        return "\n".join(["dynavar: profile (wall time of each part)"] + rows + [f"{'total':<40} {total:8.3f} s"])
 
 
 def _analyze(args) -> int:
+    from . import outdir
     from .analysis import Options, analyze_axis, check_options, resolve_axes, write_outputs
     from .io import read
 
@@ -71,7 +103,6 @@ def _analyze(args) -> int:
                    window=args.window, min_window=args.min_window, max_window=args.max_window,
                    window_step=args.window_step, threshold=threshold, hop=args.hop)
     check_options(opts, rec.n)
-    show = (not args.quiet) and sys.stderr.isatty()
     results = []
     skipped = []
     live = []
@@ -84,13 +115,25 @@ def _analyze(args) -> int:
     if not live:
         raise _InputError(f"{args.file}: every column is constant or has fewer than 32 finite samples ({', '.join(skipped)})")
     axes = resolve_axes(rec, live, args.units, args.data_type)  # every unit known before any work
+    out = outdir.check(args.out or "dynavar-out")  # and the output directory
+    run = args.run_progress
+    run.plan(len(axes), args.method != "static")
+    run.step("read " + pathlib.Path(args.file).name, 1, f"{axes[0].name}: static")
     for ax in axes:
-        results.append(analyze_axis(ax, cols[ax.name], rate, opts, progress=Bar(show, f"{ax.name} {args.method}")))
+        base = run.pos + 1
+        units = {"static": 1, "dynamic": 6, "fit": 2}
+        desc = {"static": f"{ax.name}: {args.method}", "dynamic": f"{ax.name}: per-window fits", "fit": f"{ax.name}: done"}
+        results.append(analyze_axis(ax, cols[ax.name], rate, opts, progress=run.core(base, 6, f"{ax.name}: {args.method}"),
+                                    step=lambda label, ax=ax: run.step(f"{ax.name}: {label}", units[label] if label != "dynamic" else 0,
+                                                                       desc[label])))
     for name in skipped:
         sys.stderr.write(f"dynavar: note: column {name!r} is constant (a dead axis?) or nearly empty; skipped\n")
-    out = args.out or "dynavar-out"
     rec.notes.extend(f"column {n!r} skipped: constant or fewer than 32 finite samples" for n in skipped)
-    summary = write_outputs(results, rec, rate, opts, out, sampling=sampling)
+    summary = write_outputs(results, rec, rate, opts, out, sampling=sampling,
+                            step=lambda label: run.step(label, 1, "figures" if label.startswith("figures") else "report"))
+    run.close()
+    if args.profile:
+        sys.stderr.write(run.profile() + "\n")
     for w in summary["notes"]:
         if "not resolved" in w:
             sys.stderr.write(f"dynavar: warning: {w}\n")
@@ -180,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--hop", type=int)
     a.add_argument("--out", help="output directory (default: dynavar-out)")
     a.add_argument("--quiet", action="store_true", help="no progress bar, no summary lines")
+    a.add_argument("--profile", action="store_true", help="print where the time went (read, per axis, figures, report)")
     a.set_defaults(func=_analyze)
     s = sub.add_parser("simulate", help="write a simulated record as CSV")
     s.add_argument("scenario", choices=["paper-step", "fog-startup", "gyro"])
@@ -202,15 +246,34 @@ def main(argv=None) -> int:
     from .errors import DynavarError
 
     args = build_parser().parse_args(argv)
+    if args.command == "analyze":
+        args.run_progress = RunProgress((not args.quiet) and sys.stderr.isatty())
+    previous = signal.signal(signal.SIGTERM, _terminate) if threading.current_thread() is threading.main_thread() else None
     try:
         return args.func(args)
     except KeyboardInterrupt:
         sys.stderr.write("\ndynavar: interrupted; nothing was written\n")
         return 130
+    except _Terminated:
+        sys.stderr.write("\ndynavar: terminated; nothing was written\n")
+        return 143
     except (DynavarError, _InputError, ValueError, OSError) as exc:
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"dynavar: error: {msg}\n")
         return 2
+    finally:
+        if getattr(args, "run_progress", None) is not None:
+            args.run_progress.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every cleanup runs (no half-written output)."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated()
 
 
 if __name__ == "__main__":

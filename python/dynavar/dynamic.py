@@ -190,7 +190,7 @@ def _taus(taus, rate: float, estimator: str, max_window: int, data_type: str) ->
 
 def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params, progress, bias_correction=False):
     ms = _taus(taus, rate, estimator, max_window, dt)
-    check_progress(progress)
+    progress = check_progress(progress, params.get("method", "dynamic"))
     try:
         t, devs, ns = _core.dynamic_eval(arr, rate, dt, estimator, start, length, ms, progress)
     except TooLargeError as exc:
@@ -255,9 +255,10 @@ def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oade
     taus : {"octave", "decade", "all"} or array_like of float, optional
         Averaging times; default octave up to ``window/4`` samples (Stable32's rule for the
         dynamic plot).
-    progress : callable, optional
-        ``progress(done, total)`` called as the run advances (after each part of the work, at
-        most twice per tau; ``done == total`` at the end); Ctrl-C stops the run.
+    progress : callable or True, optional
+        ``progress(done, total)``, called at most every 0.25 s while the run advances and once
+        at the end with ``done == total``; ``True`` shows a tqdm bar. Ctrl-C stops the run
+        (within a fraction of a second); an exception raised by `progress` stops it too.
 
     Returns
     -------
@@ -326,8 +327,8 @@ def kdtvar(
     reference_span : (int, int), optional
         Sample range (start, stop) of the calm reference for ``threshold="auto"``; default the
         last third of the record.
-    progress : callable, optional
-        ``progress(done, total)``; Ctrl-C stops the run.
+    progress : callable or True, optional
+        As for :func:`davar`.
 
     Returns
     -------

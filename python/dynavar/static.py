@@ -109,7 +109,7 @@ def _static(estimator: str, data, rate, data_type, taus, progress=None) -> Stati
     dt = as_data_type(data_type)
     r = as_rate(rate)
     kind, seconds = as_taus(taus)
-    check_progress(progress)
+    progress = check_progress(progress, estimator)
     m, t, devs, ns, gappy = _core.static_dev(arr, r, dt, estimator, kind, seconds, progress)
     ns = ns.astype(np.int64)
     dropped = gappy.astype(np.float64) / r
@@ -162,9 +162,10 @@ taus : {{"octave", "decade", "all"}} or array_like of float, default "octave"
     ``1/rate``; those beyond the estimator's range are dropped and listed in
     ``result.dropped``). ``"all"`` evaluates every factor m: its cost grows as the square of
     the record length (seconds at 1e5 samples, hours at 1e7); pass `progress` to watch it.
-progress : callable, optional
+progress : callable or True, optional
     ``progress(done, total)``, called at most every 0.25 s while the call runs and once at the
-    end with ``done == total`` (units: averaging factors evaluated). Ctrl-C stops the call
+    end with ``done == total`` (units: averaging factors evaluated); ``True`` shows a tqdm bar
+    (a widget in notebooks). Ctrl-C stops the call
     (within a fraction of a second) and raises ``KeyboardInterrupt``; an exception raised by
     `progress` stops it too and propagates.
 

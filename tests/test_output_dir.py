@@ -1,0 +1,187 @@
+"""The output directory of ``dynavar analyze`` is committed as a whole: a rerun leaves exactly
+the new run's files, a failure or a kill leaves the previous run as it was, and nothing hidden
+stays behind."""
+
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import dynavar
+from dynavar import simulate
+from dynavar.cli import main
+
+RATE = 50.0
+
+
+def write(path, cols):
+    dynavar.io.write_csv(path, {"time": np.arange(len(next(iter(cols.values())))) / RATE, **cols})
+
+
+@pytest.fixture(scope="module")
+def axes():
+    return {f"g{a}_dps": simulate.gyro(8000, RATE, N=0.3, units="deg/s", seed=i).data for i, a in enumerate("xyz")}
+
+
+def analyze(path, out, *extra):
+    return main(["analyze", str(path), "--out", str(out), "--quiet", "--min-window", "500", "--max-window", "1000", *map(str, extra)])
+
+
+def listing(d):
+    return sorted(p.name for p in pathlib.Path(d).iterdir())
+
+
+def hidden(parent):
+    return [p.name for p in pathlib.Path(parent).iterdir() if p.name.startswith(".")]
+
+
+def test_summary_lists_exactly_the_files(tmp_path, axes):
+    write(tmp_path / "three.csv", axes)
+    assert analyze(tmp_path / "three.csv", tmp_path / "out") == 0
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["files"] == listing(tmp_path / "out")
+
+
+def test_rerun_leaves_only_the_new_runs_files(tmp_path, axes, capsys):
+    write(tmp_path / "three.csv", axes)
+    write(tmp_path / "one.csv", {"gx_dps": axes["gx_dps"]})
+    out = tmp_path / "out"
+    assert analyze(tmp_path / "three.csv", out) == 0
+    three = listing(out)
+    assert any("gz_dps" in f for f in three)
+    assert analyze(tmp_path / "one.csv", out) == 0
+    one = listing(out)
+    assert not any("gz_dps" in f or "gy_dps" in f for f in one)  # the earlier run's figures are gone
+    assert json.loads((out / "summary.json").read_text())["files"] == one
+    assert hidden(tmp_path) == []
+
+
+def test_a_failure_while_writing_keeps_the_previous_run(tmp_path, axes, monkeypatch):
+    write(tmp_path / "three.csv", axes)
+    out = tmp_path / "out"
+    assert analyze(tmp_path / "three.csv", out) == 0
+    before = {f: (out / f).read_bytes() for f in listing(out)}
+    from dynavar import report
+
+    def broken(*a, **k):
+        raise OSError("disk full (simulated)")
+
+    monkeypatch.setattr(report, "render", broken)
+    write(tmp_path / "one.csv", {"gx_dps": axes["gx_dps"][:6000]})
+    assert analyze(tmp_path / "one.csv", out) == 2
+    assert {f: (out / f).read_bytes() for f in listing(out)} == before
+    assert hidden(tmp_path) == []
+
+
+def test_a_failure_in_the_final_rename_puts_the_previous_run_back(tmp_path, axes, monkeypatch):
+    write(tmp_path / "three.csv", axes)
+    out = tmp_path / "out"
+    assert analyze(tmp_path / "three.csv", out) == 0
+    before = listing(out)
+    real = os.rename
+    calls = []
+
+    def flaky(src, dst):
+        calls.append((src, dst))
+        if len(calls) == 2:  # the new run into place
+            raise OSError("rename failed (simulated)")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "rename", flaky)
+    assert analyze(tmp_path / "three.csv", out) == 2
+    monkeypatch.setattr(os, "rename", real)
+    assert listing(out) == before and hidden(tmp_path) == []
+
+
+@pytest.mark.parametrize("case", ["file", "foreign", "readonly"])
+def test_bad_out_is_refused_before_any_analysis(tmp_path, axes, capsys, case):
+    write(tmp_path / "three.csv", axes)
+    out = tmp_path / "out"
+    if case == "file":
+        out.write_text("not a directory")
+        pattern = "is a file, not a directory"
+    elif case == "foreign":
+        out.mkdir()
+        (out / "thesis.tex").write_text("mine")
+        pattern = "holds files that dynavar did not write"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root can write anywhere")
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        out = ro / "out"
+        pattern = "is not a writable directory"
+    from dynavar import analysis
+
+    called = []
+    orig = analysis.analyze_axis
+    analysis.analyze_axis = lambda *a, **k: called.append(1) or orig(*a, **k)
+    try:
+        code = analyze(tmp_path / "three.csv", out)
+    finally:
+        analysis.analyze_axis = orig
+    err = capsys.readouterr().err
+    assert code == 2 and pattern in err and not called
+    if case == "foreign":
+        assert listing(out) == ["thesis.tex"]
+
+
+def test_axis_names_that_sanitise_alike_get_distinct_files(tmp_path):
+    rng = np.random.default_rng(3)
+    lines = ["time,g.x_dps,g/x_dps"] + [f"{i / RATE!r},{rng.standard_normal()!r},{3 * rng.standard_normal()!r}" for i in range(6000)]
+    (tmp_path / "f.csv").write_text("\n".join(lines) + "\n")
+    assert analyze(tmp_path / "f.csv", tmp_path / "out", "--method", "static") == 0
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    pngs = [f for f in s["files"] if f.startswith("adev_")]
+    assert len(pngs) == 2 and len(set(pngs)) == 2
+    html = (tmp_path / "out" / "report.html").read_text()
+    # each axis' section shows its own figure
+    first, second = html.split("<h2>Axis g.x_dps</h2>")[1].split("<h2>Axis g/x_dps</h2>")
+    assert f'alt="{pngs[0]}"' in first and f'alt="{pngs[1]}"' in second
+
+
+def _long_run(tmp_path):
+    y = simulate.gyro(2_000_000, 100.0, N=0.1, units="deg/s", seed=1).data
+    np.save(tmp_path / "big.npy", y)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "dynavar.cli", "analyze", str(tmp_path / "big.npy"), "--rate", "100", "--units", "deg/s",
+           "--method", "davar", "--window", "200000", "--hop", "20", "--out", str(out)]
+    return cmd, out
+
+
+def _wait_for_staging(tmp_path, p, timeout=60):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if hidden(tmp_path) or p.poll() is not None:
+            return
+        time.sleep(0.05)
+
+
+def test_sigterm_leaves_nothing(tmp_path):
+    cmd, out = _long_run(tmp_path)
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err
+    assert not out.exists() and hidden(tmp_path) == []
+
+
+def test_a_killed_runs_hidden_directory_is_cleaned_by_the_next_run(tmp_path, axes):
+    # a staging directory whose process is gone, as SIGKILL leaves it
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".out.dynavar-{dead.pid}-abc123"
+    stale.mkdir()
+    (stale / "report.html").write_text("half")
+    write(tmp_path / "three.csv", axes)
+    assert analyze(tmp_path / "three.csv", tmp_path / "out", "--method", "static") == 0
+    assert hidden(tmp_path) == []
