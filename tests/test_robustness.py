@@ -353,7 +353,7 @@ def test_progress_ticks_at_least_every_quarter_second_and_counts_taus():
 
 
 def test_progress_must_be_callable():
-    with pytest.raises(dynavar.InvalidArgumentError, match="progress=3 must be a callable"):
+    with pytest.raises(dynavar.InvalidArgumentError, match="progress=3 must be True, a callable"):
         dynavar.oadev(np.ones(10), progress=3)
 
 

@@ -160,9 +160,13 @@ def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None, step=None) -
                    threshold=opts.threshold, hop=opts.hop, progress=progress)
     step("dynamic")
     terms = "QNBK" if len(r.taus) >= 6 else "NB"
+    # the noise classes of the whole record at the surface's taus: those the static intervals
+    # used (the same identification on the same data), so it is not run again
+    by_m = dict(zip(static.m.tolist(), ci.alpha.tolist()))
+    alpha = [by_m[m] for m in r.m.tolist()] if all(m in by_m for m in r.m.tolist()) else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        dfit = r.fit_noise(units=units, terms=terms)
+        dfit = r.fit_noise(units=units, terms=terms, alpha=alpha)
     res.dynamic, res.dfit = r, dfit
     res.verdict = _verdict(r, dfit, terms)
     step("fit")

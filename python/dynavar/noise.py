@@ -67,14 +67,17 @@ def _nnls_batch(A, y, w):
         for sub in itertools.combinations(range(p), k):
             idx = list(sub)
             M = Aw[:, :, idx]  # (E, T, k)
-            G = np.einsum("etk,etl->ekl", M, M)
-            h = np.einsum("etk,et->ek", M, yw)
-            ok = np.linalg.cond(G) < 1e12
-            Gs = np.where(ok[:, None, None], G, np.eye(k)[None])
-            inv = np.linalg.inv(Gs)
-            c = np.einsum("ekl,el->ek", inv, h)
+            Mt = M.transpose(0, 2, 1)
+            G = Mt @ M
+            h = (Mt @ yw[:, :, None])[:, :, 0]
+            # one symmetric eigendecomposition gives both the 2-norm condition number
+            # (lam_max / lam_min of the positive semi-definite G) and the inverse
+            lam, V = np.linalg.eigh(G)
+            ok = lam[:, 0] > 1e-12 * lam[:, -1]
+            inv = (V / np.where(ok[:, None], lam, 1.0)[:, None, :]) @ V.transpose(0, 2, 1)
+            c = (inv @ h[:, :, None])[:, :, 0]
             feas = ok & np.all(c >= 0, axis=1)
-            r = np.sum((np.einsum("etk,ek->et", M, c) - yw) ** 2, axis=1)
+            r = np.sum(((M @ c[:, :, None])[:, :, 0] - yw) ** 2, axis=1)
             better = feas & (r < best_r)
             if better.any():
                 best_r[better] = r[better]
@@ -131,18 +134,21 @@ def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: flo
     dof = np.maximum(1, valid.sum(axis=1) - act.sum(axis=1))
     bad = (chi2 / dof > misfit) & (edf is not None)
     if bad.any():
-        lo = np.full(E, -4.0)  # log10 eps bounds
-        hi = np.full(E, 0.5)
+        # the misfitting curves alone (every curve's fit is independent of the others)
+        yb, vb, rb = y[bad], valid[bad], r2[bad]
+        nb = bad.sum()
+        lo = np.full(nb, -4.0)  # log10 eps bounds
+        hi = np.full(nb, 0.5)
         for _ in range(14):
             mid = 0.5 * (lo + hi)
-            trial = np.where(bad, 10.0 ** mid, 0.0)
-            _, act_t, _, chi_t = _irls(A, y, valid, r2, trial, passes)
-            dof_t = np.maximum(1, valid.sum(axis=1) - act_t.sum(axis=1))
+            _, act_t, _, chi_t = _irls(A, yb, vb, rb, 10.0**mid, passes)
+            dof_t = np.maximum(1, vb.sum(axis=1) - act_t.sum(axis=1))
             too_big = chi_t / dof_t > 1.0
-            lo = np.where(bad & too_big, mid, lo)
-            hi = np.where(bad & ~too_big, mid, hi)
-        eps = np.where(bad, 10.0 ** hi, 0.0)
-        c, act, inv, chi2 = _irls(A, y, valid, r2, eps, passes)
+            lo = np.where(too_big, mid, lo)
+            hi = np.where(~too_big, mid, hi)
+        c_b, act_b, inv_b, _ = _irls(A, yb, vb, rb, 10.0**hi, passes)
+        c, act, inv = c.copy(), act.copy(), inv.copy()
+        c[bad], act[bad], inv[bad] = c_b, act_b, inv_b
     sd = np.sqrt(np.clip(np.einsum("ekk->ek", inv), 0, None))
     sd[~act] = np.nan
     return c, sd, act
