@@ -405,3 +405,48 @@ def test_a_term_fitted_to_zero_is_not_resolved_never_zero(tmp_path, capsys):
         assert "# gyroscope_random_walk: not resolved" in text
         assert "warning: gyroscope_random_walk: not resolved" in err
     assert not re.search(r"^\w+: 0(\.0+)?(e[+-]?0+)?\s", text, re.M)
+
+
+# --- datasheet read-offs ------------------------------------------------------------------------
+
+
+def test_readoffs_match_the_closed_form_of_the_model_curve():
+    from dynavar.noise import design, readoffs
+
+    # a model curve with known coefficients (internal units: deg/s with seconds)
+    N, B, K = 0.01, 0.002, 0.0004
+    taus = 2.0 ** np.arange(-6, 12)
+    avar = design(taus, "NBK") @ np.array([N**2, B**2, K**2])
+    devs = np.sqrt(avar)
+    r = {x["name"]: x for x in readoffs(taus, devs, "deg/s")}
+    # tangent lines touch the curve from below: N = min sigma sqrt(tau), K = min sigma sqrt(3/tau)
+    c = 2 * math.log(2) / math.pi
+    n_read = np.min(np.sqrt(N**2 + c * B**2 * taus + K**2 * taus**2 / 3))
+    k_read = np.min(np.sqrt(3 * N**2 / taus**2 + 3 * c * B**2 / taus + K**2))
+    i = int(np.argmin(devs))
+    assert r["N"]["value"] == pytest.approx(n_read * 60.0, rel=1e-12) and r["N"]["unit"] == "deg/sqrt(h)"
+    assert r["ADEV minimum"]["value"] == pytest.approx(devs[i], rel=1e-12) and r["ADEV minimum"]["tau_s"] == taus[i]
+    assert r["B"]["value"] == pytest.approx(devs[i] / math.sqrt(c) * 3600.0, rel=1e-12) and r["B"]["unit"] == "deg/h"
+    assert r["K"]["value"] == pytest.approx(k_read * 3600.0 * 60.0, rel=1e-12)  # deg/s/sqrt(s) -> deg/h^1.5
+    # the read-offs bound the truth from above (each tangent lies under the curve)
+    assert r["N"]["value"] >= N * 60 and r["B"]["value"] >= B * 3600 and r["K"]["value"] >= K * 216000
+
+
+def test_report_shows_readoffs_and_not_resolved(record, tmp_path, capsys):
+    gyro, _ = record
+    dynavar.io.write_csv(tmp_path / "f.csv", {"time": np.arange(N_SAMPLES) / RATE, "gx_dps": gyro[:, 0]})
+    code, err, s, out = analyze(tmp_path / "f.csv", capsys)
+    assert code == 0, err
+    names = [r["name"] for r in s["axes"]["gx_dps"]["readoffs"]]
+    assert names == ["N", "ADEV minimum", "B", "K"]
+    html = (out / "report.html").read_text()
+    assert "how it was read from the Allan deviation" in html and "B is the floor divided by 0.664" in html
+    # Q and R are not in the simulated record: the fit puts them at zero, shown as not resolved
+    c = s["axes"]["gx_dps"]["static"]["coefficients"]
+    zero = [k for k in "QNBKR" if c[k]["value"] == 0]
+    assert zero and html.count("not resolved") >= len(zero)
+    assert "0 &plusmn; -" not in html
+    head = (out / "coefficients.csv").read_text().splitlines()[0].split(",")
+    assert "N_unit" in head and "data_unit" in head
+    row = (out / "coefficients.csv").read_text().splitlines()[1].split(",")
+    assert row[head.index("N_unit")] == "deg/sqrt(h)" and row[head.index("data_unit")] == "deg/s"

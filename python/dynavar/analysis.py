@@ -15,7 +15,7 @@ from . import __version__
 from .confidence import confidence
 from .dynamic import davar, kdtvar
 from .errors import InvalidArgumentError
-from .noise import fit_noise
+from .noise import fit_noise, readoffs
 from .static import oadev
 from .units import TERMS
 
@@ -103,6 +103,7 @@ class AxisResult:
     dfit: object = None
     verdict: str = ""
     axis: Axis | None = None
+    readoffs: list | None = None
 
 
 def default_windows(n: int):
@@ -139,7 +140,7 @@ def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None, step=None) -
     static = oadev(y, rate=rate, data_type=dt, taus="octave")
     ci = confidence(static)
     fit = fit_noise(static, units=units, terms=TERMS, alpha=ci.alpha)  # the classes the intervals used
-    res = AxisResult(name, units, y, static, ci, fit, axis=axis)
+    res = AxisResult(name, units, y, static, ci, fit, axis=axis, readoffs=readoffs(static.taus, static.devs, units))
     step("static")
     if opts.method == "static":
         res.verdict = _verdict(None, None, TERMS)
@@ -229,23 +230,25 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
                         w.writerow([a.name, f"{r.epochs[e]:.10g}", f"{r.taus[j]:.10g}", f"{r.devs[e, j]:.10g}", int(r.ns[e, j])])
         with open(tmp / "coefficients.csv", "w", newline="") as fh:
             w = csv.writer(fh)
+            # each coefficient with its standard error and the unit of both (not the input's)
             head = ["axis", "epoch_s", "start", "length", "kurtosis"]
             for k in TERMS:
-                head += [k, f"{k}_sd"]
-            w.writerow(head + ["units"])
+                head += [k, f"{k}_sd", f"{k}_unit"]
+            w.writerow(head + ["data_unit"])
             for a in results:
+                data_unit = a.axis.data_unit if a.axis is not None else a.units
                 if a.dynamic is None:
                     row = [a.name, "", "", a.static.n_samples, ""]
                     for k in TERMS:
-                        row += [f"{getattr(a.fit, k):.8g}", f"{a.fit.uncertainty[k]:.8g}"]
-                    w.writerow(row + [a.units])
+                        row += [f"{getattr(a.fit, k):.8g}", f"{a.fit.uncertainty[k]:.8g}", a.fit.units[k]]
+                    w.writerow(row + [data_unit])
                     continue
                 r, f = a.dynamic, a.dfit
                 for e in range(len(r.epochs)):
                     row = [a.name, f"{r.epochs[e]:.10g}", int(r.start[e]), int(r.length[e]), f"{r.kurtosis[e]:.8g}"]
                     for k in TERMS:
-                        row += [f"{np.asarray(getattr(f, k))[e]:.8g}", f"{np.asarray(f.uncertainty[k])[e]:.8g}"]
-                    w.writerow(row + [a.units])
+                        row += [f"{np.asarray(getattr(f, k))[e]:.8g}", f"{np.asarray(f.uncertainty[k])[e]:.8g}", f.units[k]]
+                    w.writerow(row + [data_unit])
         # kalibr.yaml
         kalibr, kalibr_warnings = kalibr_yaml(results, rate, record.topic)
         (tmp / "kalibr.yaml").write_text(kalibr)
@@ -266,7 +269,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
             entry = {"units": a.units, "data_unit": ax.data_unit if ax else a.units, "unit_source": ax.unit_source if ax else "",
                      "data_type": ax.data_type if ax else "freq", "sensor": ax.sensor if ax else None, "static": {"estimator": a.static.estimator, "taus_s": a.static.taus, "devs": a.static.devs,
                                                   "lo": a.ci.lo, "hi": a.ci.hi, "alpha": a.ci.alpha, "coefficients": a.fit.to_dict()},
-                     "verdict": a.verdict}
+                     "readoffs": a.readoffs, "verdict": a.verdict}
             if a.dynamic is not None:
                 r, f = a.dynamic, a.dfit
                 entry["dynamic"] = {

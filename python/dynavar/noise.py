@@ -274,6 +274,40 @@ def _make_fit(internal: dict, sd_internal: dict, units: str, method: str, terms:
                     terms=terms, weights=weights, _internal=internal)
 
 
+def readoffs(taus, devs, units=None) -> list:
+    """The classic datasheet read-offs of an Allan deviation curve (IEEE Std 952 Annex C), each
+    with its unit and how it was read: the tangent lines of :func:`_slopes` read at their
+    defining taus.
+
+    Returns a list of dicts ``{"name", "value", "unit", "tau_s", "how"}``: N (the -1/2 slope line
+    touching the curve from below, read at tau = 1 s), the ADEV minimum and its tau, B (that
+    minimum divided by 0.664, since the flat floor of bias instability is ``sqrt(2 ln2/pi) B =
+    0.664 B``), and K (the +1/2 slope line read at tau = 3 s). With ``units=None`` in the data's
+    own unit."""
+    units = check_units(units)
+    t = np.asarray(taus, float)
+    d = np.asarray(devs, float)
+    ok = np.isfinite(d) & (d > 0)
+    if not ok.any():
+        raise InvalidArgumentError("devs holds no positive deviation to read off")
+    t, d = t[ok], d[ok]
+    tang = _slopes(t, d, "NBK")
+    i = int(np.argmin(d))
+    rep = report_units(units)
+    rate_unit = "u" if units is None else units
+    floor = 1.0 / math.sqrt(_LN2PI)
+    return [
+        {"name": "N", "value": float(tang["N"][0] * to_report_factor("N", units)), "unit": rep["N"], "tau_s": 1.0,
+         "how": "-1/2 slope line touching the curve from below, read at tau = 1 s"},
+        {"name": "ADEV minimum", "value": float(d[i]), "unit": rate_unit, "tau_s": float(t[i]),
+         "how": f"lowest point of the curve, at tau = {t[i]:.4g} s"},
+        {"name": "B", "value": float(d[i] * floor * to_report_factor("B", units)), "unit": rep["B"], "tau_s": float(t[i]),
+         "how": "the ADEV minimum divided by 0.664 (the bias-instability floor is 0.664 B)"},
+        {"name": "K", "value": float(tang["K"][0] * to_report_factor("K", units)), "unit": rep["K"], "tau_s": 3.0,
+         "how": "+1/2 slope line touching the curve from below, read at tau = 3 s"},
+    ]
+
+
 def _slopes(taus, devs, terms):
     """Tangent read-off: each asymptote touches the curve from below, so each coefficient is the
     minimum over tau of the curve divided by its asymptote's shape (N: sigma sqrt(tau), the

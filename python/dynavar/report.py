@@ -39,6 +39,18 @@ def _fmt(v):
     return f"{v:.4g}"
 
 
+def _coef(value, sd, unit) -> str:
+    """A fitted coefficient for the tables: "not resolved" where the fit put it at zero, a flag
+    where its standard error exceeds the value, always with its unit."""
+    v, e = float(value), float(sd)
+    u = html.escape(unit)
+    if not np.isfinite(v) or v == 0.0:
+        return "<span class='nr'>not resolved</span>"
+    flag = " <span class='flag' title='standard error larger than the value'>(uncertain)</span>" if np.isfinite(e) and e > v else ""
+    err = f" &plusmn; {_fmt(e)}" if np.isfinite(e) else ""
+    return f"{_fmt(v)}{err} {u}{flag}"
+
+
 def _plotly_surface(a, include_js: bool) -> str:
     import plotly.graph_objects as go
     import plotly.io as pio
@@ -76,7 +88,7 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
         sensor = a.axis.sensor if getattr(a, "axis", None) is not None and a.axis.sensor else "-"
         parts.append(f"<tr><td class='l'>{html.escape(a.name)}</td><td class='l'>{html.escape(sensor)}</td><td class='l'>{html.escape(a.units)}</td>")
         for k in TERMS:
-            parts.append(f"<td>{_fmt(getattr(a.fit, k))} &plusmn; {_fmt(a.fit.uncertainty[k])} {html.escape(a.fit.units[k])}</td>")
+            parts.append(f"<td>{_coef(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>")
         spread = ""
         if a.dfit is not None:
             spread = "; ".join(
@@ -90,6 +102,13 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
     for a in results:
         parts.append(f"<h2>Axis {html.escape(a.name)}</h2>")
         parts.append(f"<div class='verdict'>{html.escape(a.verdict)}</div>")
+        if getattr(a, "readoffs", None):
+            rows = "".join(f"<tr><td class='l'>{html.escape(r['name'])}</td><td>{_fmt(r['value'])}</td><td class='l'>{html.escape(r['unit'])}</td>"
+                           f"<td class='l'>{html.escape(r['how'])}</td></tr>" for r in a.readoffs)
+            parts.append("<table class='readoffs'><tr><th class='l'>read-off</th><th>value</th><th class='l'>unit</th>"
+                         f"<th class='l'>how it was read from the Allan deviation</th></tr>{rows}</table>"
+                         "<p>B is the floor divided by 0.664: the flat bottom of the Allan deviation lies at 0.664 B, so a "
+                         "datasheet that quotes the floor itself gives a value 0.664 times this B.</p>")
         if a.dynamic is not None:
             parts.append(_plotly_surface(a, include_js))
             include_js = False
@@ -103,6 +122,15 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
     for a in results:
         if a.dynamic is not None:
             params[f"{a.name} schedule"] = a.dynamic.params
-    parts.append("<h2>Run parameters</h2><div class='params'>" + html.escape("\n".join(f"{k}: {v}" for k, v in params.items())) + "</div>")
+    rows = []
+    for k, v in params.items():
+        items = v.items() if isinstance(v, dict) else [("", v)]
+        for sub, val in items:
+            if val is None or (isinstance(val, (list, tuple)) and not val):
+                continue
+            rows.append(f"<tr><td class='l'>{html.escape(str(k))}</td><td class='l'>{html.escape(str(sub))}</td>"
+                        f"<td class='l'>{html.escape(str(val))}</td></tr>")
+    parts.append("<h2>Run parameters</h2><table class='params'><tr><th class='l'>parameter</th><th class='l'></th>"
+                 f"<th class='l'>value</th></tr>{''.join(rows)}</table>")
     parts.append("</body></html>")
     return "".join(parts)
