@@ -226,3 +226,18 @@ def test_window_kurtosis_rejects_windows_outside_the_record():
         window_kurtosis_of(y, "freq", np.array([-1], dtype=np.int64), np.array([20], dtype=np.int64))
     with pytest.raises(ValueError, match="as many entries"):
         window_kurtosis_of(y, "freq", np.array([0, 1], dtype=np.int64), np.array([20], dtype=np.int64))
+
+
+def test_default_windows_follow_the_documented_rule():
+    y = np.random.default_rng(21).standard_normal(20_000)
+    assert dynavar.dynamic.default_windows(20_000) == (500, 2000)
+    assert dynavar.dynamic.default_windows(300) == (16, 64)
+    r = dynavar.davar(y, rate=10.0)
+    assert r.params["window"] == 2000 and np.all(r.length == 2000)
+    k = dynavar.kdtvar(y, rate=10.0, threshold=3.3)
+    assert (k.params["min_window"], k.params["max_window"]) == (500, 2000)
+    # one bound given: the other default stays within it
+    k = dynavar.kdtvar(y, rate=10.0, min_window=3000, threshold=3.3)
+    assert (k.params["min_window"], k.params["max_window"]) == (3000, 3000)
+    k = dynavar.kdtvar(y, rate=10.0, max_window=400, threshold=3.3)
+    assert (k.params["min_window"], k.params["max_window"]) == (400, 400)

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import __version__
 from .confidence import confidence
-from .dynamic import davar, kdtvar
+from .dynamic import davar, default_windows, kdtvar
 from .errors import InvalidArgumentError
 from .noise import fit_noise, readoffs
 from .static import oadev
@@ -104,13 +104,6 @@ class AxisResult:
     verdict: str = ""
     axis: Axis | None = None
     readoffs: list | None = None
-
-
-def default_windows(n: int):
-    """Windows for a record of n samples: max = n/10 (at least 64), min = max/4."""
-    hi = max(64, n // 10)
-    hi = min(hi, n)
-    return max(16, hi // 4), hi
 
 
 def _verdict(r, dfit, terms) -> str:

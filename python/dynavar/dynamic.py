@@ -20,6 +20,15 @@ from .errors import InvalidArgumentError, TooLargeError, TooShortError
 from .static import ESTIMATORS
 
 
+def default_windows(n: int) -> tuple:
+    """The default window lengths for a record of n samples, as ``(min_window, max_window)``:
+    ``max_window = n // 10`` (at least 64, at most n), so that the longest window still sees a
+    tenth of the record and the surface has room for many epochs; ``min_window = max_window // 4``
+    (at least 16). :func:`davar` uses ``max_window`` as its window."""
+    hi = min(max(64, n // 10), n)
+    return max(16, hi // 4), hi
+
+
 def _record(data, need: int) -> np.ndarray:
     """The data as float64, refused first when empty (so the error names the data, not a window)."""
     arr = as_data(data)
@@ -235,7 +244,7 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
     return res
 
 
-def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oadev", taus=None, progress=None) -> DynamicResult:
+def davar(data, rate=1.0, data_type="freq", *, window=None, hop=None, estimator="oadev", taus=None, progress=None) -> DynamicResult:
     """Dynamic Allan variance: a static estimator on fixed windows.
 
     Parameters
@@ -245,8 +254,9 @@ def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oade
     rate : float, default 1.0
         Sampling rate in Hz.
     data_type : {"freq", "rate", "phase", "angle"}, default "freq"
-    window : int
-        Window length in samples.
+    window : int, optional
+        Window length in samples; default ``len(data) // 10`` (at least 64; see
+        :func:`default_windows`).
     hop : int, optional
         Samples between consecutive windows; default ``max(1, window // 20)``.
     estimator : str, default "oadev"
@@ -265,9 +275,9 @@ def davar(data, rate=1.0, data_type="freq", *, window, hop=None, estimator="oade
     DynamicResult
         ``devs[e]`` equals ``estimator(data[start[e]:start[e]+length[e]])`` at the same taus.
     """
-    window = as_count("window", window, 4)
-    arr, dt, r = _record(data, window), as_data_type(data_type), as_rate(rate)
-    window = as_count("window", window, 4, len(arr))
+    window = None if window is None else as_count("window", window, 4)
+    arr, dt, r = _record(data, window or 4), as_data_type(data_type), as_rate(rate)
+    window = default_windows(len(arr))[1] if window is None else as_count("window", window, 4, len(arr))
     hop = max(1, window // 20) if hop is None else as_count("hop", hop, 1, len(arr))
     est = _estimator(estimator)
     # the kurtosis of fixed windows is only computed when asked for (DynamicResult.kurtosis)
@@ -281,8 +291,8 @@ def kdtvar(
     rate=1.0,
     data_type="freq",
     *,
-    min_window,
-    max_window,
+    min_window=None,
+    max_window=None,
     window_step=None,
     threshold="auto",
     initial_window=None,
@@ -304,8 +314,10 @@ def kdtvar(
     ----------
     data, rate, data_type
         As for :func:`davar`.
-    min_window, max_window : int
-        Bounds lambda1 and lambda2 of the window length, in samples.
+    min_window, max_window : int, optional
+        Bounds lambda1 and lambda2 of the window length, in samples; by default
+        :func:`default_windows` (``max_window = len(data) // 10``, ``min_window = max_window // 4``);
+        one given alone keeps the other's default within its bound.
     window_step : float, optional
         Samples of length change per unit of kurtosis excess; default
         ``2 hop (max_window - min_window) / min_window`` (moves across the range within
@@ -334,11 +346,14 @@ def kdtvar(
     -------
     DynamicResult
     """
-    lo = as_count("min_window", min_window, 4)
-    arr, dt, r = _record(data, lo), as_data_type(data_type), as_rate(rate)
+    lo = None if min_window is None else as_count("min_window", min_window, 4)
+    arr, dt, r = _record(data, lo or 4), as_data_type(data_type), as_rate(rate)
     n = len(arr)
-    lo = as_count("min_window", lo, 4, n)
-    hi = as_count("max_window", max_window, 4, n)
+    dlo, dhi = default_windows(n)
+    hi = dhi if max_window is None else as_count("max_window", max_window, 4, n)
+    lo = min(dlo, hi) if lo is None else as_count("min_window", lo, 4, n)
+    if max_window is None:
+        hi = max(hi, lo)
     if lo > hi:
         raise InvalidArgumentError(f"min_window={lo} must be <= max_window={hi}")
     hop = max(1, lo // 20) if hop is None else as_count("hop", hop, 1, n)
