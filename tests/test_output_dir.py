@@ -185,3 +185,28 @@ def test_a_killed_runs_hidden_directory_is_cleaned_by_the_next_run(tmp_path, axe
     write(tmp_path / "three.csv", axes)
     assert analyze(tmp_path / "three.csv", tmp_path / "out", "--method", "static") == 0
     assert hidden(tmp_path) == []
+
+
+def test_a_dense_surface_is_thinned_where_drawn_and_kept_whole_in_parquet(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    from dynavar.analysis import CSV_MAX_EPOCHS
+
+    y = simulate.gyro(60_000, RATE, N=0.3, units="deg/s", seed=5).data
+    write(tmp_path / "f.csv", {"gx_dps": y})
+    out = tmp_path / "out"
+    assert main(["analyze", str(tmp_path / "f.csv"), "--method", "davar", "--window", "1000", "--hop", "5",
+                 "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    epochs = s["axes"]["gx_dps"]["dynamic"]["epochs"]
+    taus = len(s["axes"]["gx_dps"]["dynamic"]["taus_s"])
+    assert epochs > 3 * CSV_MAX_EPOCHS
+    surf = np.genfromtxt(out / "surface.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert len(np.unique(surf["epoch_s"])) <= CSV_MAX_EPOCHS
+    full = pq.read_table(out / "surface.parquet")
+    assert full.num_rows == epochs * taus and "surface.parquet" in s["files"]
+    assert any("surface.parquet holds every epoch" in n for n in s["notes"])
+    # the full-resolution file agrees with the dynamic estimator itself
+    r = dynavar.davar(y, rate=RATE, window=1000, hop=5)
+    np.testing.assert_allclose(np.asarray(full.column("dev")).reshape(r.devs.shape), r.devs, rtol=1e-12)
+    # what is drawn is bounded: the report stays a few MB whatever the hop
+    assert (out / "report.html").stat().st_size < 12e6

@@ -208,7 +208,9 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
                     plots.save(fig, tmp / f)
                     figures[a.name].append(f)
             step(f"figures {a.name}")
-        # surface.csv and coefficients.csv
+        # surface.csv (every epoch up to CSV_MAX_EPOCHS per axis, else every k-th) and, when it
+        # was thinned, surface.parquet with every epoch
+        thinned = {}
         with open(tmp / "surface.csv", "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["axis", "epoch_s", "tau_s", "dev", "n"])
@@ -218,9 +220,17 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
                         w.writerow([a.name, "", f"{t:.10g}", f"{d:.10g}", int(n)])
                     continue
                 r = a.dynamic
-                for e in range(len(r.epochs)):
+                every = thin_step(len(r.epochs), CSV_MAX_EPOCHS)
+                if every > 1:
+                    thinned[a.name] = every
+                for e in range(0, len(r.epochs), every):
                     for j in range(len(r.taus)):
                         w.writerow([a.name, f"{r.epochs[e]:.10g}", f"{r.taus[j]:.10g}", f"{r.devs[e, j]:.10g}", int(r.ns[e, j])])
+        surface_note = None
+        if thinned:
+            _surface_parquet(results, tmp / "surface.parquet")
+            surface_note = (f"surface.csv holds every {', '.join(f'{k}th epoch of {n}' for n, k in thinned.items())} "
+                            f"(at most {CSV_MAX_EPOCHS} per axis); surface.parquet holds every epoch")
         with open(tmp / "coefficients.csv", "w", newline="") as fh:
             w = csv.writer(fh)
             # each coefficient with its standard error and the unit of both (not the input's)
@@ -250,7 +260,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
             "dynavar_version": __version__,
             "source": record.source,
             "format": record.format,
-            "notes": list(record.notes) + kalibr_warnings,
+            "notes": list(record.notes) + kalibr_warnings + ([surface_note] if surface_note else []),
             "rate_hz": rate,
             "sampling": sampling,
             "samples": record.n,
@@ -284,6 +294,31 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
         stage.commit()
     return summary
+
+
+CSV_MAX_EPOCHS = 2000  # epochs per axis written to surface.csv (beyond: thinned, Parquet in full)
+DRAW_MAX_EPOCHS = 400  # epochs per axis drawn in the report's interactive surface
+
+
+def thin_step(n: int, most: int) -> int:
+    """The step k that keeps at most `most` of n items (every k-th)."""
+    return max(1, -(-n // most))
+
+
+def _surface_parquet(results, path):
+    """Every epoch of every dynamic surface, long format (axis, epoch_s, tau_s, dev, n)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    parts = []
+    for a in results:
+        if a.dynamic is None:
+            continue
+        r = a.dynamic
+        E, T = r.devs.shape
+        parts.append(pa.table({"axis": pa.array([a.name] * (E * T)), "epoch_s": np.repeat(r.epochs, T), "tau_s": np.tile(r.taus, E),
+                               "dev": r.devs.ravel(), "n": r.ns.ravel()}))
+    pq.write_table(pa.concat_tables(parts), path)
 
 
 def _file_stem(name: str, used: set) -> str:

@@ -55,11 +55,15 @@ def _plotly_surface(a, include_js: bool) -> str:
     import plotly.graph_objects as go
     import plotly.io as pio
 
+    from .analysis import DRAW_MAX_EPOCHS, thin_step
+
     r = a.dynamic
-    z = np.log10(np.where(r.devs > 0, r.devs, np.nan))
-    fig = go.Figure(go.Surface(x=np.log10(r.taus), y=r.epochs, z=z, colorscale="Viridis",
+    every = thin_step(len(r.epochs), DRAW_MAX_EPOCHS)  # what is drawn is bounded; the files keep all
+    z = np.log10(np.where(r.devs[::every] > 0, r.devs[::every], np.nan))
+    fig = go.Figure(go.Surface(x=np.log10(r.taus), y=r.epochs[::every], z=z, colorscale="Viridis",
                                colorbar=dict(title=f"log10 dev [{a.units}]")))
-    fig.update_layout(title=f"{a.name}: {r.params['method'].upper()} ({r.estimator}), interactive",
+    drawn = f", every {every}th of {len(r.epochs)} epochs drawn" if every > 1 else ""
+    fig.update_layout(title=f"{a.name}: {r.params['method'].upper()} ({r.estimator}), interactive{drawn}",
                       scene=dict(xaxis_title="log10(tau / s)", yaxis_title="time [s]", zaxis_title=f"log10(dev / {a.units})"),
                       height=600, margin=dict(l=0, r=0, t=40, b=0))
     return pio.to_html(fig, full_html=False, include_plotlyjs=include_js, div_id=f"surface-{abs(hash(a.name))}")
