@@ -226,7 +226,7 @@ def test_real_three_axis_recording(tmp_path, capsys):
 
 
 def test_progress_display_draws_and_stays_quiet_off_terminal(tmp_path, capsys, gyro3):
-    from dynavar.cli import RunProgress
+    from dynavar.analysis import RunProgress
 
     run = RunProgress(True)
     run.plan(1, True)  # 1 read + 10 for the axis + 2 for tables and report

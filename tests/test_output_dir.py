@@ -210,3 +210,26 @@ def test_a_dense_surface_is_thinned_where_drawn_and_kept_whole_in_parquet(tmp_pa
     np.testing.assert_allclose(np.asarray(full.column("dev")).reshape(r.devs.shape), r.devs, rtol=1e-12)
     # what is drawn is bounded: the report stays a few MB whatever the hop
     assert (out / "report.html").stat().st_size < 12e6
+
+
+def test_the_python_analyze_is_what_the_command_runs(tmp_path, axes):
+    write(tmp_path / "three.csv", axes)
+    assert main(["analyze", str(tmp_path / "three.csv"), "--method", "static", "--out", str(tmp_path / "cli"), "--quiet"]) == 0
+    cli = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    res = dynavar.analyze(tmp_path / "three.csv", method="static")
+    assert list(tmp_path.iterdir()) and not (tmp_path / "dynavar-out").exists()  # nothing written yet
+    assert res.rate == pytest.approx(RATE) and [a.name for a in res.axes] == list(axes)
+    for a in res.axes:
+        assert a.fit.N == pytest.approx(cli["axes"][a.name]["static"]["coefficients"]["N"]["value"], rel=1e-12)
+    # arrays and dicts of named columns too, with the unit from the name or the argument
+    arr = dynavar.analyze(np.column_stack(list(axes.values())), rate=RATE, units="deg/s", method="static")
+    named = dynavar.analyze(dict(axes), rate=RATE, method="static")
+    assert arr.axes[0].fit.N == pytest.approx(res.axes[0].fit.N, rel=1e-12)
+    assert named.axes[2].fit.B == pytest.approx(res.axes[2].fit.B, rel=1e-12)
+    with pytest.raises(dynavar.DynavarError, match="column 'col1' states no unit"):
+        dynavar.analyze(np.column_stack(list(axes.values())), rate=RATE, method="static")
+    html = res._repr_html_()
+    assert "<table>" in html and "deg/sqrt(h)" in html
+    assert len(res.plot()) == 3
+    s = res.report(tmp_path / "api")
+    assert s["files"] == listing(tmp_path / "api")

@@ -10,6 +10,7 @@ from .confidence import Confidence, confidence
 from .dynamic import DynamicResult, davar, kdtvar
 from .noise import NoiseFit, fit_noise
 from . import io, simulate
+from .analysis import Analysis, analyze
 from .errors import (
     DynavarError,
     InternalError,
@@ -39,6 +40,8 @@ __all__ = [
     "NoiseFit",
     "simulate",
     "io",
+    "analyze",
+    "Analysis",
     "confidence",
     "Confidence",
     "DynavarError",

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import csv
 import json
+import pathlib
+import sys
+import time
 import warnings
 from dataclasses import dataclass
 
@@ -382,3 +385,257 @@ def check_options(opts: Options, n: int):
             raise InvalidArgumentError(f"--{name.replace('_', '-')}={v} exceeds the record ({n} samples)")
     if n < 32:
         raise InvalidArgumentError(f"the record has {n} samples; at least 32 are needed for an analysis")
+
+
+class InputError(InvalidArgumentError):
+    """A recording or options that cannot be analysed (the message says what and where)."""
+
+
+RATE_TOLERANCE = 1e-3  # a given rate may differ from the time column's rate by this much
+
+
+def _rate(rate, rec, source):
+    """The sampling rate and summary.json's ``sampling`` entry: from the time column (checked
+    against `rate` when both are given) or from `rate`."""
+    if rate is not None and not (isinstance(rate, (int, float, np.floating, np.integer)) and np.isfinite(rate) and rate > 0):
+        raise InputError(f"--rate={rate:g} must be a finite number > 0 (Hz)" if isinstance(rate, (int, float)) else f"rate={rate!r} must be a number")
+    if rec.rate is not None:
+        if rate is not None and abs(rate / rec.rate - 1.0) > RATE_TOLERANCE:
+            raise InputError(
+                f"{source}: --rate {rate:g} disagrees with the {rec.sampling['rate_source']} ({rec.rate:.6g} Hz); "
+                "leave --rate out, or pass --ignore-time to take the rows as samples at --rate"
+            )
+        return rec.rate, dict(rec.sampling)
+    if rate is None:
+        raise InputError(f"{source}: no time column to infer the sampling rate from; give --rate HZ")
+    return float(rate), {"rate_hz": float(rate), "rate_source": "--rate", "missing": 0, "max_jitter_s": None}
+
+
+def _as_record(source, time_column=None, time_unit=None, topic=None, ignore_time=False):
+    """A file path, a 1-D or 2-D array (samples x axes) or a dict of named columns as a Record."""
+    from .io import Record, read
+
+    if isinstance(source, (str, pathlib.Path)):
+        return read(source, time_column=time_column, topic=topic, time_unit=time_unit, ignore_time=ignore_time), str(source)
+    if isinstance(source, dict):
+        from ._input import as_data
+
+        cols = {str(k): as_data(v, name=str(k)) for k, v in source.items()}
+    else:
+        from ._input import as_data
+
+        arr = np.asarray(source)
+        if arr.ndim == 2:
+            cols = {f"col{j + 1}": as_data(arr[:, j], name=f"data[:, {j}]") for j in range(arr.shape[1])}
+        else:
+            cols = {"col1": as_data(source)}
+    if not cols or len({len(v) for v in cols.values()}) != 1:
+        raise InputError("the columns must be non-empty and of one length")
+    from .units import unit_from_name
+
+    units = {n: u.name for n in cols if (u := unit_from_name(n)) is not None}
+    return Record(cols, None, "data", units=units, default_columns=list(cols), format="array"), "data"
+
+
+class Analysis:
+    """The result of :func:`analyze`: per axis the static curve with intervals, fit and read-offs,
+    and the dynamic surface with its per-window fits.
+
+    Attributes
+    ----------
+    axes : list of AxisResult
+        One per analysed column (``.name``, ``.static``, ``.ci``, ``.fit``, ``.readoffs``,
+        ``.dynamic``, ``.dfit``, ``.verdict``, ``.axis`` with its unit and sensor).
+    record : dynavar.io.Record
+        What was read.
+    rate : float
+        Sampling rate in Hz; ``sampling`` says where it came from.
+    skipped : list of str
+        Columns left out (constant, or fewer than 32 finite samples).
+    """
+
+    def __init__(self, axes, record, rate, sampling, options, skipped):
+        self.axes, self.record, self.rate, self.sampling, self.options, self.skipped = axes, record, rate, sampling, options, skipped
+
+    def report(self, out, progress=None) -> dict:
+        """Write the output directory `out` (report.html, summary.json, the tables, kalibr.yaml and
+        the figures), replacing it as a whole; returns the summary."""
+        step = None
+        if progress is not None:
+            step = lambda label: progress.step(label, 1, "figures" if label.startswith("figures") else "report")  # noqa: E731
+        return write_outputs(self.axes, self.record, self.rate, self.options, out, sampling=self.sampling, step=step)
+
+    def plot(self):
+        """The Allan deviation of every axis with its confidence band and fitted model (one
+        matplotlib figure per axis), as a list."""
+        from . import plots
+
+        return [plots.adev(a.static, a.ci, a.fit, a.units, f"{a.name}: static {a.static.estimator}") for a in self.axes]
+
+    @property
+    def summary(self) -> dict:
+        """Per axis: unit, sensor, coefficients with uncertainties, read-offs and verdict."""
+        return {
+            "rate_hz": self.rate,
+            "sampling": self.sampling,
+            "samples": self.record.n,
+            "axes": {a.name: {"units": a.units, "sensor": a.axis.sensor, "coefficients": a.fit.to_dict(), "readoffs": a.readoffs,
+                              "verdict": a.verdict} for a in self.axes},
+        }
+
+    def __repr__(self) -> str:
+        return f"Analysis({len(self.axes)} axes of {self.record.n} samples at {self.rate:g} Hz: {', '.join(a.name for a in self.axes)})"
+
+    def _repr_html_(self) -> str:
+        import html
+
+        from .report import _coef
+
+        head = "".join(f"<th>{k}</th>" for k in TERMS)
+        rows = "".join(
+            f"<tr><td>{html.escape(a.name)}</td><td>{html.escape(a.axis.sensor or '-')}</td>"
+            + "".join(f"<td>{_coef(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>" for k in TERMS)
+            + f"<td>{html.escape(a.verdict)}</td></tr>"
+            for a in self.axes
+        )
+        return (f"<p>{self.record.n} samples at {self.rate:.6g} Hz ({html.escape(str(self.sampling.get('rate_source', '')))})</p>"
+                f"<table><tr><th>axis</th><th>sensor</th>{head}<th>verdict</th></tr>{rows}</table>")
+
+
+def analyze(source, rate=None, units=None, *, columns=None, data_type=None, method="kdtvar", window=None, min_window=None,
+            max_window=None, window_step=None, threshold="auto", hop=None, time_column=None, time_unit=None, topic=None,
+            ignore_time=False, out=None, progress=None) -> Analysis:
+    """Analyse a recording as ``dynavar analyze`` does, without writing anything.
+
+    Parameters
+    ----------
+    source : path, array_like or dict
+        A file (CSV/TSV/whitespace text, ``.gz``, ``.npy``, Parquet, a ROS bag), an array of shape
+        (M,) or (M, axes), or a dict of named columns (names may state units: ``gx_dps``).
+    rate : float, optional
+        Sampling rate in Hz; by default from the file's time column or stamps (both given: they
+        must agree within 0.1 %, unless `ignore_time`).
+    units : str, optional
+        Unit of the samples where neither the format nor the column name states one
+        (:mod:`dynavar.units`); never assumed.
+    columns : list of str or int, optional
+        The columns to analyse (names, or 1-based numbers); default the format's sensor axes or
+        every numeric column.
+    data_type : {"rate", "angle"}, optional
+        Default: from the unit.
+    method : {"kdtvar", "davar", "static"}, default "kdtvar"
+    window, min_window, max_window, window_step, threshold, hop
+        The dynamic schedule (:func:`dynavar.davar`, :func:`dynavar.kdtvar`; default windows from
+        :func:`dynavar.dynamic.default_windows`).
+    time_column, time_unit, topic, ignore_time
+        As for :func:`dynavar.io.read`.
+    out : path, optional
+        The output directory a later :meth:`Analysis.report` will write: checked now, before
+        any work.
+    progress : RunProgress or True, optional
+        A progress display for the whole run (True: a tqdm.auto bar, a widget in notebooks).
+
+    Returns
+    -------
+    Analysis
+    """
+    from . import outdir
+
+    run = progress if isinstance(progress, RunProgress) else RunProgress(progress is True, notebook=True)
+    rec, source_name = _as_record(source, time_column, time_unit, topic, ignore_time)
+    cols = rec.columns
+    if columns:
+        names = list(cols)
+        pick = []
+        for c in columns:
+            c = str(c)
+            if c in rec.text_columns:
+                raise InputError(f"{source_name}: column {c!r} holds text, not samples")
+            if c in cols:
+                pick.append(c)
+            elif c.isdigit() and 1 <= int(c) <= len(names):
+                pick.append(names[int(c) - 1])
+            else:
+                raise InputError(f"{source_name}: no column {c!r}; columns are {names}")
+        cols = {c: cols[c] for c in pick}
+    else:
+        cols = {c: cols[c] for c in rec.default_columns}
+    rate, sampling = _rate(rate, rec, source_name)
+    opts = Options(rate=rate, columns=list(cols), data_type=data_type, units=units, method=method, window=window,
+                   min_window=min_window, max_window=max_window, window_step=window_step, threshold=threshold, hop=hop)
+    check_options(opts, rec.n)
+    skipped, live = [], []
+    for name, y in cols.items():
+        finite = y[np.isfinite(y)]
+        (skipped if finite.size < 32 or np.ptp(finite) == 0 else live).append(name)
+    if not live:
+        raise InputError(f"{source_name}: every column is constant or has fewer than 32 finite samples ({', '.join(skipped)})")
+    axes = resolve_axes(rec, live, units, data_type)  # every unit known before any work
+    if out is not None:
+        outdir.check(out)  # and the output directory
+    run.plan(len(axes), method != "static")
+    run.step("read " + (pathlib.Path(source_name).name if source_name != "data" else "data"), 1, f"{axes[0].name}: static")
+    results = []
+    for ax in axes:
+        base = run.pos + 1
+        units_of = {"static": 1, "dynamic": 0, "fit": 2}  # the dynamic part moves the bar itself
+        desc = {"static": f"{ax.name}: {method}", "dynamic": f"{ax.name}: per-window fits", "fit": f"{ax.name}: done"}
+        results.append(analyze_axis(ax, cols[ax.name], rate, opts, progress=run.core(base, 6, f"{ax.name}: {method}"),
+                                    step=lambda label, ax=ax: run.step(f"{ax.name}: {label}", units_of[label], desc[label])))
+    rec.notes.extend(f"column {n!r} skipped: constant or fewer than 32 finite samples" for n in skipped)
+    if not isinstance(progress, RunProgress):
+        run.close()
+    return Analysis(results, rec, rate, sampling, opts, skipped)
+
+
+class RunProgress:
+    """One progress display for the whole run on stderr (tqdm): reading, each axis (static
+    curve, dynamic surface as the core reports it, per-window fits), figures and report; drawn
+    only on a terminal and without --quiet. It also keeps the time of every part (--profile)."""
+
+    # units of work: reading 1; per axis: static 1, dynamic 6, fit 2, figures 1; tables and report 1
+    def __init__(self, enabled: bool, notebook: bool = False):
+        if notebook:
+            from tqdm.auto import tqdm
+        else:
+            from tqdm import tqdm
+
+        self.bar = tqdm(total=1, disable=not enabled, file=sys.stderr, unit="", leave=False, mininterval=0,
+                        bar_format="{desc:<32} |{bar}| {percentage:3.0f}% {elapsed}<{remaining}")
+        self.t = time.perf_counter()
+        self.times = []  # (label, seconds)
+        self.pos = 0.0
+        self.bar.set_description("reading")
+
+    def plan(self, n_axes: int, dynamic: bool):
+        self.bar.total = 1 + n_axes * (1 + (8 if dynamic else 0) + 1) + 2
+        self.bar.refresh()
+
+    def _to(self, pos: float, desc: str | None = None):
+        if desc:
+            self.bar.set_description(desc, refresh=False)
+        self.bar.update(max(0.0, pos - self.pos))
+        self.pos = max(pos, self.pos)
+
+    def step(self, label: str, units: float, desc: str | None = None):
+        """A part ended: its time is recorded, the bar moves on by its units."""
+        now = time.perf_counter()
+        self.times.append((label, now - self.t))
+        self.t = now
+        self._to(self.pos + units, desc)
+
+    def core(self, base: float, span: float, desc: str):
+        """A progress(done, total) callback for a core call spanning `span` units from `base`."""
+        def cb(done, total):
+            self._to(base + span * (done / total if total else 1.0), desc)
+        return cb
+
+    def close(self):
+        self.bar.close()
+
+    def profile(self) -> str:
+        total = sum(t for _, t in self.times)
+        rows = [f"{label:<40} {t:8.3f} s {100 * t / total:5.1f} %" for label, t in self.times]
+        return "\n".join(["dynavar: profile (wall time of each part)"] + rows + [f"{'total':<40} {total:8.3f} s"])
+
+

@@ -350,8 +350,9 @@ def kdtvar(
     arr, dt, r = _record(data, lo or 4), as_data_type(data_type), as_rate(rate)
     n = len(arr)
     dlo, dhi = default_windows(n)
+    lo = None if lo is None else as_count("min_window", lo, 4, n)
     hi = dhi if max_window is None else as_count("max_window", max_window, 4, n)
-    lo = min(dlo, hi) if lo is None else as_count("min_window", lo, 4, n)
+    lo = min(dlo, hi) if lo is None else lo
     if max_window is None:
         hi = max(hi, lo)
     if lo > hi:
