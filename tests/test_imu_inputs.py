@@ -450,3 +450,26 @@ def test_report_shows_readoffs_and_not_resolved(record, tmp_path, capsys):
     assert "N_unit" in head and "data_unit" in head
     row = (out / "coefficients.csv").read_text().splitlines()[1].split(",")
     assert row[head.index("N_unit")] == "deg/sqrt(h)" and row[head.index("data_unit")] == "deg/s"
+
+
+def test_quoted_headers_and_errors_beyond_the_first_megabyte(record, reference, tmp_path, capsys):
+    gyro, _ = record
+    # quoted names (as pyarrow and spreadsheets write them), a file of several megabytes
+    lines = ['"time","gx_dps"'] + [f"{i / RATE!r},{float(v)!r}" for i, v in enumerate(gyro[:, 0])]
+    (tmp_path / "q.csv").write_text("\n".join(lines) + "\n")
+    assert (tmp_path / "q.csv").stat().st_size > 1.5 * 2**20  # beyond the first megabyte the layout is read from
+    code, err, s, _ = analyze(tmp_path / "q.csv", capsys)
+    assert code == 0, err
+    assert list(s["axes"]) == ["gx_dps"] and s["rate_hz"] == pytest.approx(RATE)
+    same(coeffs(s, "gx_dps"), reference["x"], rel=1e-9)
+    # a bad cell far past the first megabyte is still named by line and column
+    bad = list(lines)
+    bad[50_001] = bad[50_001].split(",")[0] + ",1.2.3"
+    (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")
+    code, err, _, _ = analyze(tmp_path / "bad.csv", capsys)
+    fails(code, err, r"bad\.csv, line 50002, column 2: non-numeric value '1\.2\.3' in column 'gx_dps'")
+    ragged = list(lines)
+    ragged[40_000] = ragged[40_000] + ",7"
+    (tmp_path / "ragged.csv").write_text("\n".join(ragged) + "\n")
+    code, err, _, _ = analyze(tmp_path / "ragged.csv", capsys)
+    fails(code, err, r"ragged\.csv, line 40001: has 3 fields where the header has 2")

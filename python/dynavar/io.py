@@ -23,6 +23,7 @@ sample becomes NaN, repeated or backward stamps are an error naming the row.
 
 from __future__ import annotations
 
+import csv
 import gzip
 import io
 import pathlib
@@ -310,16 +311,47 @@ def _assemble(path, arrays: dict, *, fmt: str, time_column=None, time_unit=None,
 # --- text -----------------------------------------------------------------------------------------
 
 
+HEAD_BYTES = 1 << 20  # what is read to decide the layout (header, delimiter, decimal mark)
+
+
+def _is_gzip(path: pathlib.Path) -> bool:
+    with path.open("rb") as fh:
+        return fh.read(2) == b"\x1f\x8b"
+
+
+def _head_bytes(path: pathlib.Path, limit: int = HEAD_BYTES):
+    """The first `limit` bytes of the (decompressed) file, checked for being text, and whether
+    the file is longer (the head then ends at the last whole line)."""
+    try:
+        with (gzip.open(path, "rb") if _is_gzip(path) else path.open("rb")) as fh:
+            head = fh.read(limit + 1)
+    except (OSError, EOFError) as exc:
+        _fail(path, f"is a damaged gzip file ({exc})")
+    if b"\x00" in head[:65536]:
+        _fail(path, "is a binary file, not text (expected CSV/TSV/whitespace columns, .npy, .parquet or a ROS bag)")
+    if len(head) > limit:
+        return head[: head.rfind(b"\n", 0, limit) + 1] or head[:limit], True
+    return head, False
+
+
 def _open_bytes(path: pathlib.Path) -> bytes:
+    """The whole (decompressed) file (the whitespace reader, and the error paths that name a line)."""
+    _head_bytes(path)
     raw = path.read_bytes()
     if raw[:2] == b"\x1f\x8b":
         try:
             raw = gzip.decompress(raw)
         except (OSError, EOFError) as exc:
             _fail(path, f"is a damaged gzip file ({exc})")
-    if b"\x00" in raw[:65536]:
-        _fail(path, "is a binary file, not text (expected CSV/TSV/whitespace columns, .npy, .parquet or a ROS bag)")
     return raw
+
+
+_LINE_END = re.compile(r"\r\n|\n|\r")
+
+
+def _split_lines(text: str) -> list:
+    """Lines as a CSV reader counts them (\\n, \\r\\n or \\r ends a line; a form feed does not)."""
+    return _LINE_END.split(text)
 
 
 def _decode(path, raw: bytes) -> str:
@@ -345,7 +377,7 @@ def _layout(path, text: str):
     """Where the header and the data start, the delimiter and the decimal mark, from the first
     lines: returns (names or None, index of the first data line, delimiter or None for blanks,
     decimal mark, the header's line number or None)."""
-    lines = text.splitlines()
+    lines = _split_lines(text)
     comments = []  # (index, text) of the comment lines before the first other line
     first = None
     for i, line in enumerate(lines):
@@ -373,7 +405,9 @@ def _layout(path, text: str):
             decimal = ","
     num = (lambda c: _is_number(c.replace(",", ".") if decimal == "," else c)) if decimal == "," else _is_number
     if not all(num(c) or c == "" for c in cells):
-        # the first line holds names: it is the header
+        # the first line holds names: it is the header (quoted names unquoted)
+        if delim:
+            cells = [c.strip() for c in next(csv.reader([line0], delimiter=delim))]
         names = [c if c else f"col{j + 1}" for j, c in enumerate(cells)]
         data = next((j for j in range(first + 1, len(lines)) if lines[j].strip() and not lines[j].lstrip().startswith("#")), None)
         if data is None:
@@ -383,7 +417,8 @@ def _layout(path, text: str):
     # (EuRoC: "#timestamp [ns],w_RS_S_x [rad s^-1],...")
     if comments:
         idx, c = comments[-1]
-        cand = split(c.lstrip("#").strip())
+        body = c.lstrip("#").strip()
+        cand = [x.strip() for x in next(csv.reader([body], delimiter=delim))] if delim else split(body)
         if len(cand) == len(cells) and not all(num(x) for x in cand):
             return [x if x else f"col{j + 1}" for j, x in enumerate(cand)], first, delim, decimal, idx + 1
     return None, first, delim, decimal, None
@@ -391,19 +426,36 @@ def _layout(path, text: str):
 
 def read_text(path, time_column=None, time_unit=None, ignore_time=False) -> Record:
     """Delimited text: comma, semicolon (with decimal commas), tab or whitespace separated; ``#``
-    starts a comment; a header line of names (also as a ``#`` comment, as EuRoC writes it);
-    text columns are set aside; a time column gives the rate (see :func:`_assemble`)."""
+    starts a comment; a header line of names (also as a ``#`` comment, as EuRoC writes it; quoted
+    names are unquoted); text columns are set aside; a time column gives the rate (see
+    :func:`_assemble`). The layout is decided from the first megabyte; delimited text is then
+    read by pyarrow's CSV reader straight from the file (decompressing as it goes), so the text
+    itself is never held in memory."""
     path = pathlib.Path(path)
-    raw = _open_bytes(path)
-    text = _decode(path, raw)
-    names, start, delim, decimal, header_line = _layout(path, text)
-    lines = text.splitlines()
+    head, longer = _head_bytes(path)
+    complete = not longer  # the head is the whole file
+    try:
+        head_text = _decode(path, head)
+        names, start, delim, decimal, header_line = _layout(path, head_text)
+    except FileFormatError:
+        if complete:
+            raise
+        head_text = _decode(path, _open_bytes(path))  # a first data line beyond the first megabyte
+        names, start, delim, decimal, header_line = _layout(path, head_text)
+    cache = {}
+
+    def lines():
+        """Every line of the file (only where a message must name one)."""
+        if "lines" not in cache:
+            cache["lines"] = _split_lines(head_text) if complete else _split_lines(_decode(path, _open_bytes(path)))
+        return cache["lines"]
 
     def locate(row: int, name: str):
         """Line and column of data row `row` (0-based, comments and blank lines skipped)."""
         k = -1
-        for j in range(start, len(lines)):
-            s = lines[j].strip()
+        all_lines = lines()
+        for j in range(start, len(all_lines)):
+            s = all_lines[j].strip()
             if s and not s.startswith("#"):
                 k += 1
                 if k == row:
@@ -411,9 +463,9 @@ def read_text(path, time_column=None, time_unit=None, ignore_time=False) -> Reco
         return None, None
 
     if delim is None:
-        arrays, names = _read_whitespace(path, lines, start, names)
+        arrays, names = _read_whitespace(path, lines(), start, names)
     else:
-        arrays, names = _read_delimited(path, raw, lines, start, names, delim, decimal, locate)
+        arrays, names = _read_delimited(path, _split_lines(head_text)[start], lines, start, names, delim, decimal, locate)
     if len(set(names)) != len(names):
         _fail(path, f"header repeats a column name: {names}", line=header_line)
     fmt = "csv"
@@ -464,8 +516,9 @@ def _read_whitespace(path, lines, start, names):
     return {n: data[:, j] for j, n in enumerate(names)}, names
 
 
-def _read_delimited(path, raw, lines, start, names, delim, decimal, locate):
-    """Delimited text through pyarrow's CSV reader (types inferred per column)."""
+def _read_delimited(path, first_line, lines, start, names, delim, decimal, locate):
+    """Delimited text through pyarrow's CSV reader, streamed from the file (types inferred per
+    column); `lines()` gives every line, for messages only."""
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
@@ -477,12 +530,13 @@ def _read_delimited(path, raw, lines, start, names, delim, decimal, locate):
         bad_rows.append(row)
         return "error"
 
-    first = lines[start].split("#", 1)[0] if not lines[start].lstrip().startswith("%") else lines[start]
+    first = first_line.split("#", 1)[0] if not first_line.lstrip().startswith("%") else first_line
     ncol = len(names) if names else len(first.split(delim))
     cols = names or [f"col{j + 1}" for j in range(ncol)]
     try:
+        source = pa.input_stream(str(path), compression="gzip" if _is_gzip(path) else None)
         table = pcsv.read_csv(
-            pa.BufferReader(raw),
+            source,
             read_options=pcsv.ReadOptions(skip_rows=start, column_names=cols, encoding="utf8"),
             parse_options=pcsv.ParseOptions(delimiter=delim, invalid_row_handler=on_bad),
             convert_options=pcsv.ConvertOptions(decimal_point=decimal, null_values=["", "nan", "NaN", "NAN", "NA", "null"],
@@ -491,7 +545,8 @@ def _read_delimited(path, raw, lines, start, names, delim, decimal, locate):
     except pa.ArrowInvalid as exc:
         if bad_rows:
             txt = bad_rows[0].text
-            line = next((j + 1 for j in range(start, len(lines)) if lines[j] == txt or lines[j].rstrip("\r") == txt), None)
+            all_lines = lines()
+            line = next((j + 1 for j in range(start, len(all_lines)) if all_lines[j] == txt or all_lines[j].rstrip("\r") == txt), None)
             got = bad_rows[0].actual_columns
             _fail(path, f"has {got} fields where the {'header' if names else 'first row'} has {ncol} (ragged rows)", line=line)
         _fail(path, f"cannot be read as delimited text ({exc})")
