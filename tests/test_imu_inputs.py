@@ -318,10 +318,12 @@ def test_angle_columns_are_analysed_as_angles(record, reference, tmp_path, capsy
     assert code == 0, err
     e = s["axes"]["angle_deg"]
     assert e["data_type"] == "phase" and e["units"] == "deg/s" and e["data_unit"] == "deg"
-    assert coeffs(s, "angle_deg")[0] == pytest.approx(reference["x"][0], rel=0.01)
+    # the noise classes are identified on the rate form of the record, so the angle file gives
+    # the rate file's coefficients
+    same(coeffs(s, "angle_deg"), reference["x"], rel=1e-6)
     # the deviations are those of the rate record, and so is the fit given the same noise
-    # classes (the lag-1 ACF identification on angle and on rate data may differ at a tau on
-    # the border between two classes, which moves the EDF weights: here B by about 1 %)
+    # classes (the lag-1 ACF identification run on angle points instead of rate averages may
+    # put a tau on the border between two classes differently)
     rate_res = dynavar.oadev(gyro[:, 0], rate=RATE)
     angle_res = dynavar.oadev(angle, rate=RATE, data_type="angle")
     np.testing.assert_allclose(e["static"]["devs"], rate_res.devs, rtol=1e-12)
