@@ -421,16 +421,16 @@ def test_readoffs_match_the_closed_form_of_the_model_curve():
     avar = design(taus, "NBK") @ np.array([N**2, B**2, K**2])
     devs = np.sqrt(avar)
     r = {x["name"]: x for x in readoffs(taus, devs, "deg/s")}
-    # tangent lines touch the curve from below: N = min sigma sqrt(tau), K = min sigma sqrt(3/tau)
+    # N: the curve at tau = 1 s; K: the +1/2 tangent touching the curve from below, min sigma sqrt(3/tau)
     c = 2 * math.log(2) / math.pi
-    n_read = np.min(np.sqrt(N**2 + c * B**2 * taus + K**2 * taus**2 / 3))
+    n_read = math.sqrt(N**2 + c * B**2 + K**2 / 3)
     k_read = np.min(np.sqrt(3 * N**2 / taus**2 + 3 * c * B**2 / taus + K**2))
     i = int(np.argmin(devs))
     assert r["N"]["value"] == pytest.approx(n_read * 60.0, rel=1e-12) and r["N"]["unit"] == "deg/sqrt(h)"
     assert r["ADEV minimum"]["value"] == pytest.approx(devs[i], rel=1e-12) and r["ADEV minimum"]["tau_s"] == taus[i]
     assert r["B"]["value"] == pytest.approx(devs[i] / math.sqrt(c) * 3600.0, rel=1e-12) and r["B"]["unit"] == "deg/h"
     assert r["K"]["value"] == pytest.approx(k_read * 3600.0 * 60.0, rel=1e-12)  # deg/s/sqrt(s) -> deg/h^1.5
-    # the read-offs bound the truth from above (each tangent lies under the curve)
+    # the read-offs bound the truth from above (the curve lies above each asymptote)
     assert r["N"]["value"] >= N * 60 and r["B"]["value"] >= B * 3600 and r["K"]["value"] >= K * 216000
 
 
@@ -475,3 +475,12 @@ def test_quoted_headers_and_errors_beyond_the_first_megabyte(record, reference, 
     (tmp_path / "ragged.csv").write_text("\n".join(ragged) + "\n")
     code, err, _, _ = analyze(tmp_path / "ragged.csv", capsys)
     fails(code, err, r"ragged\.csv, line 40001: has 3 fields where the header has 2")
+
+
+def test_readoff_of_n_when_one_second_is_outside_the_curve():
+    from dynavar.noise import readoffs
+
+    taus = 2.0 ** np.arange(2, 10)  # 4 s .. 512 s
+    devs = 0.01 / np.sqrt(taus)
+    n = readoffs(taus, devs, "deg/s")[0]
+    assert n["value"] == pytest.approx(0.01 * 60, rel=1e-12) and "outside the curve" in n["how"]

@@ -42,7 +42,7 @@ def test_plotly_surface_renders_without_console_errors(report, tmp_path):
     assert not errors, errors
     # the datasheet read-offs are in the rendered page, each with its unit and how it was read
     assert "class=\"readoffs\"" in dom and "ADEV minimum" in dom and "deg/sqrt(h)" in dom
-    assert "read at tau = 1 s" in dom and "divided by 0.664" in dom
+    assert "tau = 1 s" in dom and "divided by 0.664" in dom
 
 
 def test_screenshot_is_not_blank(report, tmp_path):

@@ -276,11 +276,10 @@ def _make_fit(internal: dict, sd_internal: dict, units: str, method: str, terms:
 
 def readoffs(taus, devs, units=None) -> list:
     """The classic datasheet read-offs of an Allan deviation curve (IEEE Std 952 Annex C), each
-    with its unit and how it was read: the tangent lines of :func:`_slopes` read at their
-    defining taus.
+    with its unit and how it was read.
 
-    Returns a list of dicts ``{"name", "value", "unit", "tau_s", "how"}``: N (the -1/2 slope line
-    touching the curve from below, read at tau = 1 s), the ADEV minimum and its tau, B (that
+    Returns a list of dicts ``{"name", "value", "unit", "tau_s", "how"}``: N (the curve at
+    tau = 1 s, where the -1/2 line is read), the ADEV minimum and its tau, B (that
     minimum divided by 0.664, since the flat floor of bias instability is ``sqrt(2 ln2/pi) B =
     0.664 B``), and K (the +1/2 slope line read at tau = 3 s). With ``units=None`` in the data's
     own unit."""
@@ -293,12 +292,19 @@ def readoffs(taus, devs, units=None) -> list:
     t, d = t[ok], d[ok]
     tang = _slopes(t, d, "NBK")
     i = int(np.argmin(d))
+    # N: the curve itself at tau = 1 s (log-log interpolation), where the -1/2 line is read;
+    # outside the curve's taus, the -1/2 line touching it from below
+    if t.min() <= 1.0 <= t.max():
+        n_val = float(np.exp(np.interp(0.0, np.log(t), np.log(d))))
+        n_how = "the curve at tau = 1 s, on its -1/2 slope (log-log interpolation between the taus)"
+    else:
+        n_val = float(tang["N"][0])
+        n_how = "-1/2 slope line touching the curve from below, read at tau = 1 s (1 s lies outside the curve)"
     rep = report_units(units)
     rate_unit = "u" if units is None else units
     floor = 1.0 / math.sqrt(_LN2PI)
     return [
-        {"name": "N", "value": float(tang["N"][0] * to_report_factor("N", units)), "unit": rep["N"], "tau_s": 1.0,
-         "how": "-1/2 slope line touching the curve from below, read at tau = 1 s"},
+        {"name": "N", "value": n_val * to_report_factor("N", units), "unit": rep["N"], "tau_s": 1.0, "how": n_how},
         {"name": "ADEV minimum", "value": float(d[i]), "unit": rate_unit, "tau_s": float(t[i]),
          "how": f"lowest point of the curve, at tau = {t[i]:.4g} s"},
         {"name": "B", "value": float(d[i] * floor * to_report_factor("B", units)), "unit": rep["B"], "tau_s": float(t[i]),
