@@ -40,6 +40,10 @@ def test_plotly_surface_renders_without_console_errors(report, tmp_path):
     assert "gl-container" in dom and "<canvas" in dom
     errors = [l for l in r.stderr.splitlines() if "CONSOLE" in l and ("Uncaught" in l or "Error" in l)]
     assert not errors, errors
+    # the interactive overlaid ADEV plot, rendered (plotly draws its traces as SVG paths)
+    assert 'id="adev-overlay"' in dom and "Allan deviation of every axis" in dom
+    overlay = dom.split('id="adev-overlay"')[1].split("</svg>")[0]
+    assert "scatterlayer" in overlay and 'class="scatter' in overlay
     # the datasheet read-offs are in the rendered page, each with its unit and how it was read
     assert "class=\"readoffs\"" in dom and "ADEV minimum" in dom and "deg/sqrt(h)" in dom
     assert "tau = 1 s" in dom and "divided by 0.664" in dom

@@ -51,6 +51,38 @@ def _coef(value, sd, unit) -> str:
     return f"{_fmt(v)}{err} {u}{flag}"
 
 
+def _plotly_adev(results) -> str:
+    """Every axis' static Allan deviation in one interactive log-log plot, each with its
+    confidence band and fitted model; axes in different units get one y axis per unit. Embeds
+    plotly.js (the first plot of the report)."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    units = list(dict.fromkeys(a.units for a in results))
+    fig = go.Figure()
+    for i, a in enumerate(results):
+        s, ci = a.static, a.ci
+        color = f"hsl({(i * 67) % 360}, 65%, 40%)"
+        yaxis = "y" if units.index(a.units) == 0 else f"y{units.index(a.units) + 1}"
+        ok = (ci.lo > 0) & np.isfinite(ci.hi)
+        band_x = np.concatenate([s.taus[ok], s.taus[ok][::-1]])
+        band_y = np.concatenate([ci.hi[ok], ci.lo[ok][::-1]])
+        fig.add_trace(go.Scatter(x=band_x, y=band_y, fill="toself", mode="lines", line=dict(width=0), fillcolor=color,
+                                 opacity=0.2, name=f"{a.name} {ci.level:.1%} interval", legendgroup=a.name, hoverinfo="skip", yaxis=yaxis))
+        fig.add_trace(go.Scatter(x=s.taus, y=s.devs, mode="markers+lines", line=dict(color=color, width=1), marker=dict(size=5),
+                                 name=f"{a.name} [{a.units}]", legendgroup=a.name, yaxis=yaxis))
+        tt = np.logspace(np.log10(s.taus[0]), np.log10(s.taus[-1]), 100)
+        fig.add_trace(go.Scatter(x=tt, y=a.fit.model_adev(tt), mode="lines", line=dict(color=color, dash="dash", width=1),
+                                 name=f"{a.name} fitted model", legendgroup=a.name, yaxis=yaxis))
+    layout = dict(title="Allan deviation of every axis (static, with confidence bands and fitted models)",
+                  xaxis=dict(type="log", title="averaging time tau [s]"),
+                  yaxis=dict(type="log", title=f"Allan deviation [{units[0]}]"), height=520, margin=dict(l=60, r=60, t=50, b=50))
+    for j, u in enumerate(units[1:], start=2):
+        layout[f"yaxis{j}"] = dict(type="log", title=f"Allan deviation [{u}]", overlaying="y", side="right")
+    fig.update_layout(**layout)
+    return pio.to_html(fig, full_html=False, include_plotlyjs=True, div_id="adev-overlay")
+
+
 def _plotly_surface(a, include_js: bool) -> str:
     import plotly.graph_objects as go
     import plotly.io as pio
@@ -102,7 +134,8 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
     parts.append("</table><p>Static coefficients: weighted non-negative fit of the IEEE Std 952 model to the "
                  "overlapping Allan variance (EDF weights); &plusmn; is one standard error from the fit, "
                  "optimistic because neighbouring taus are correlated.</p>")
-    include_js = True
+    parts.append(_plotly_adev(results))
+    include_js = False
     for a in results:
         parts.append(f"<h2>Axis {html.escape(a.name)}</h2>")
         parts.append(f"<div class='verdict'>{html.escape(a.verdict)}</div>")
