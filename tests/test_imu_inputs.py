@@ -484,3 +484,22 @@ def test_readoff_of_n_when_one_second_is_outside_the_curve():
     devs = 0.01 / np.sqrt(taus)
     n = readoffs(taus, devs, "deg/s")[0]
     assert n["value"] == pytest.approx(0.01 * 60, rel=1e-12) and "outside the curve" in n["how"]
+
+
+@pytest.mark.parametrize(
+    "t, unit",
+    [
+        (np.arange(200) * 10.0 + np.tile([0.0, 0.013], 100), "ms"),  # 100 Hz in ms with jitter: not 0.1 Hz in s
+        (np.arange(200) * 1.0 + np.tile([0.0, 1e-7], 100), "s"),  # 1 Hz in s (a counter's gate time)
+        (np.arange(200) * 0.0005 + np.tile([0.0, 1e-9], 100), "s"),  # 2 kHz in s
+    ],
+)
+def test_fractional_time_steps_that_could_be_seconds_or_milliseconds_are_refused(t, unit):
+    with pytest.raises(FileFormatError, match=r"could be seconds or milliseconds; name it with its unit"):
+        clock_seconds("time", t, "f")
+    rel, how = clock_seconds("time", t, "f", time_unit=unit)
+    step = np.median(np.diff(t)) * {"ms": 1e-3, "s": 1.0}[unit]
+    assert np.median(np.diff(rel)) == pytest.approx(step, rel=1e-9)
+    # a step between 1 ms and 1 s is read as seconds
+    rel, how = clock_seconds("time", np.arange(200) * 0.01 + 1e-6, "f")
+    assert "fractional seconds" in how and np.median(np.diff(rel)) == pytest.approx(0.01)

@@ -127,7 +127,10 @@ def clock_seconds(name: str, values, path, time_unit=None):
     The unit comes from `time_unit`, else from the column's name or annotation (``[ns]``,
     ``_ms``, ``time_s``, ROS stamps in ns), else from the values: datetimes carry their own; whole
     numbers of the size of a present-day epoch time in ns, us, ms or s are read in that unit,
-    fractional numbers as seconds; other whole numbers are refused (a count of what?).
+    fractional numbers as seconds when their step lies between 1 ms and 1 s (1 Hz to 1 kHz; read
+    as milliseconds the same steps would mean 1 kHz to 1 MHz); other whole numbers, and fractional
+    steps outside that range (a step of 10.02 is 10 ms as often as 10 s), are refused with the
+    option that settles it.
     """
     v = np.asarray(values)
     if v.dtype.kind == "M":
@@ -160,7 +163,14 @@ def clock_seconds(name: str, values, path, time_unit=None):
             if whole and not (1e8 <= big < 1e11):
                 _fail(path, f"time column {name!r} holds whole numbers without a unit (s, ms, us or ns?); "
                             "name it with its unit (time_ms, 'time [ns]') or pass the unit (--time-unit / time_unit=)")
-            unit, how = "s", "from the values (fractional seconds)" if not whole else "from the values (epoch time in s)"
+            if not whole:
+                # fractional values: seconds, unless the step could as well be milliseconds (a
+                # step of 1 or more: 1 Hz in s or 1 kHz in ms) or microseconds (a step below 1 ms)
+                step = float(np.median(np.diff(v))) if v.size > 1 else 0.0
+                if not (1e-3 <= step < 1.0):
+                    _fail(path, f"time column {name!r} has no unit and its step of {step:.6g} could be seconds or milliseconds; "
+                                "name it with its unit (time_s, time_ms, 'time [ns]') or pass the unit (--time-unit / time_unit=)")
+            unit, how = "s", "from the values (fractional seconds, steps between 1 ms and 1 s)" if not whole else "from the values (epoch time in s)"
     scale = TIME_UNITS[unit]
     if v.dtype.kind in "iu":
         rel = (v.astype(np.int64) - np.int64(v[0])).astype(np.float64) * scale
