@@ -105,7 +105,7 @@ class AxisResult:
     dynamic: object = None
     dfit: object = None
     verdict: str = ""
-    axis: Axis | None = None
+    axis: Axis | None = None  # set by analyze_axis, which makes every AxisResult
     readoffs: list | None = None
 
 
@@ -137,7 +137,7 @@ def _rate_form_classes(static):
     x = static._data
     rates = oadev(np.diff(x) * static.rate, rate=static.rate, data_type="freq", taus=static.taus)
     ids = dict(zip(rates.m.tolist(), identify_noise(rates).tolist()))
-    return np.array([ids.get(int(m), 0) for m in static.m], dtype=np.int64) if all(int(m) in ids for m in static.m) else None
+    return np.array([ids[int(m)] for m in static.m], dtype=np.int64) if all(int(m) in ids for m in static.m) else None
 
 
 def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None, step=None) -> AxisResult:
@@ -255,7 +255,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
                 head += [k, f"{k}_sd", f"{k}_unit"]
             w.writerow(head + ["data_unit"])
             for a in results:
-                data_unit = a.axis.data_unit if a.axis is not None else a.units
+                data_unit = a.axis.data_unit
                 if a.dynamic is None:
                     row = [a.name, "", "", a.static.n_samples, ""]
                     for k in TERMS:
@@ -285,8 +285,8 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
         }
         for a in results:
             ax = a.axis
-            entry = {"units": a.units, "data_unit": ax.data_unit if ax else a.units, "unit_source": ax.unit_source if ax else "",
-                     "data_type": ax.data_type if ax else "freq", "sensor": ax.sensor if ax else None, "static": {"estimator": a.static.estimator, "taus_s": a.static.taus, "devs": a.static.devs,
+            entry = {"units": a.units, "data_unit": ax.data_unit, "unit_source": ax.unit_source,
+                     "data_type": ax.data_type, "sensor": ax.sensor, "static": {"estimator": a.static.estimator, "taus_s": a.static.taus, "devs": a.static.devs,
                                                   "lo": a.ci.lo, "hi": a.ci.hi, "alpha": a.ci.alpha, "coefficients": a.fit.to_dict()},
                      "readoffs": a.readoffs, "verdict": a.verdict}
             if a.dynamic is not None:
@@ -358,7 +358,7 @@ def kalibr_yaml(results, rate, topic=None):
              "# each value is the largest over the sensor's axes"]
     warnings_ = []
     for sensor, title in (("accel", "Accelerometers"), ("gyro", "Gyroscopes")):
-        axes = [a for a in results if a.axis is not None and a.axis.sensor == sensor]
+        axes = [a for a in results if a.axis.sensor == sensor]
         if not axes:
             continue
         prefix = "accelerometer" if sensor == "accel" else "gyroscope"

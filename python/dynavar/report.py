@@ -121,7 +121,7 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
         parts.append(f"<th>{k}</th>")
     parts.append("<th class='l'>over time (median, 5-95 %)</th><th class='l'>verdict</th></tr>")
     for a in results:
-        sensor = a.axis.sensor if getattr(a, "axis", None) is not None and a.axis.sensor else "-"
+        sensor = a.axis.sensor or "-"
         parts.append(f"<tr><td class='l'>{html.escape(a.name)}</td><td class='l'>{html.escape(sensor)}</td><td class='l'>{html.escape(a.units)}</td>")
         for k in TERMS:
             parts.append(f"<td>{_coef(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>")

@@ -107,7 +107,7 @@ _COLUMN_SUFFIX = {"deg/s": "dps", "deg/h": "dph", "rad/s": "radps", "m/s^2": "mp
 def column_suffix(units: str) -> str:
     """The name suffix that states `units` in a column name (``"deg/s"`` -> ``"dps"``), as the
     simulator writes it and :func:`unit_from_name` reads it back."""
-    return _COLUMN_SUFFIX[UNITS[parse_unit(units).name].name]
+    return _COLUMN_SUFFIX[parse_unit(units).name]
 
 
 def parse_unit(text) -> Unit | None:

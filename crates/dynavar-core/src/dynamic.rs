@@ -381,11 +381,23 @@ fn each_counted(n: usize, run: usize, ctl: &Control, item: impl Fn(usize) + Sync
     ctl.check()
 }
 
+/// What a surface of E x T values is called in a `TooLarge` message.
+fn surface_what(e: usize, t: usize) -> String {
+    format!("a surface of {e} epochs x {t} taus (deviations and counts)")
+}
+
+/// `TooLarge` when a surface of E x T deviations and counts (16 bytes a value) exceeds the limit;
+/// else its number of values.
+fn check_surface(e: usize, t: usize) -> Result<usize> {
+    crate::alloc::check(&|| surface_what(e, t), e as u128 * t as u128, 16)?;
+    // within a limit of at most 2^64 bytes the product fits in usize on 64-bit targets
+    e.checked_mul(t).ok_or_else(|| CoreError::TooLarge { what: surface_what(e, t), bytes: e as u128 * t as u128 * 16, limit: crate::alloc::max_bytes() })
+}
+
 /// The surface's arrays (E x T deviations and counts), or `TooLarge` naming their size.
 fn surface_arrays(e: usize, t: usize) -> Result<(Vec<f64>, Vec<u64>)> {
-    let cells = e.checked_mul(t).ok_or_else(|| CoreError::TooLarge { what: format!("a surface of {e} epochs x {t} taus"), bytes: e as u128 * t as u128 * 16, limit: crate::alloc::max_bytes() })?;
-    let what = || format!("a surface of {e} epochs x {t} taus (deviations and counts)");
-    crate::alloc::check(&what, cells as u128, 16)?;
+    let cells = check_surface(e, t)?;
+    let what = || surface_what(e, t);
     // either refusal names the size of both arrays
     let whole = |e: CoreError| match e {
         CoreError::TooLarge { what, limit, .. } => CoreError::TooLarge { what, bytes: cells as u128 * 16, limit },
@@ -799,7 +811,7 @@ fn evaluate_scanned(data: &[f64], tau0: f64, scan: crate::series::Scan, dt: Data
         return Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * tau0).collect(), devs, ns });
     }
     // the surface is sized before the series is made
-    crate::alloc::check(&|| format!("a surface of {} epochs x {} taus (deviations and counts)", windows.len(), ms.len()), windows.len() as u128 * ms.len() as u128, 16)?;
+    check_surface(windows.len(), ms.len())?;
     let series = Series::from_scan(data, tau0, dt, scan);
     let raw = (dt == DataType::Rate).then_some(data);
     evaluate_with(&series, raw, est, ms, windows, ctl)
