@@ -238,13 +238,14 @@ def test_progress_display_draws_and_stays_quiet_off_terminal(tmp_path, capsys, g
     run.close()
     err = capsys.readouterr().err
     assert "gx: kdtvar" in err and "%" in err
-    assert [label for label, _ in run.times] == ["read", "gx: fit"] and "total" in run.profile()
+    assert [t[0] for t in run.times] == ["read", "gx: fit"] and "total" in run.profile()
     np.save(tmp_path / "a.npy", gyro3["gx_dps"])
     code = main(["analyze", str(tmp_path / "a.npy"), "--rate", "50", "--units", "deg/s", "--out", str(tmp_path / "o"), "--profile"])
     out, err = capsys.readouterr()
     # stderr is not a terminal here: no bar; the profile names every part of the run
     assert code == 0 and "|" not in err.split("dynavar: profile")[0]
-    prof = err.split("dynavar: profile (wall time of each part)\n")[1]
+    head, prof = err.split("dynavar: profile (")[1].split("\n", 1)
+    assert head.startswith("wall time of each part") and (" MB" in prof) == head.endswith("peak resident memory after it)")
     for part in ("read a.npy", "col1: static", "col1: dynamic", "col1: fit", "figures col1", "report", "total"):
         assert part in prof, part
     assert "wrote" in out

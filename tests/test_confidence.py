@@ -83,16 +83,25 @@ def test_intervals_cover_true_value_at_their_level():
     assert 0.60 < hits / trials < 0.76
 
 
-def test_import_leaves_scipy_stats_until_an_interval_is_asked_for():
-    # scipy.stats is most of the package's import time; it is imported when first needed
+def test_intervals_need_scipy_special_only_and_only_when_asked_for():
+    # scipy.stats would be most of a run's import time and ~45 MB: the quantile comes from
+    # scipy.special, imported at the first interval
     import subprocess
     import sys
 
     code = (
         "import sys, numpy as np, dynavar\n"
-        "assert 'scipy.stats' not in sys.modules, 'imported with the package'\n"
+        "assert 'scipy' not in sys.modules, 'imported with the package'\n"
         "r = dynavar.oadev(np.random.default_rng(0).standard_normal(1000))\n"
         "dynavar.confidence(r)\n"
-        "assert 'scipy.stats' in sys.modules\n"
+        "assert 'scipy.special' in sys.modules and 'scipy.stats' not in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_chi2_quantile_equals_scipy_stats():
+    from dynavar.confidence import chi2_ppf
+
+    e = np.array([0.3, 1.0, 1.7, 10.0, 123.4, 1e4, 1e7])
+    for q in (0.005, 0.1585, 0.5, 0.8415, 0.995):
+        np.testing.assert_allclose(chi2_ppf(q, e), chi2.ppf(q, e), rtol=1e-13)

@@ -616,7 +616,7 @@ class RunProgress:
         self.bar = tqdm(total=1, disable=not enabled, file=sys.stderr, unit="", leave=False, mininterval=0,
                         bar_format="{desc:<32} |{bar}| {percentage:3.0f}% {elapsed}<{remaining}")
         self.t = time.perf_counter()
-        self.times = []  # (label, seconds)
+        self.times = []  # (label, seconds, peak resident bytes so far)
         self.pos = 0.0
         self.bar.set_description("reading")
 
@@ -633,7 +633,7 @@ class RunProgress:
     def step(self, label: str, units: float, desc: str | None = None):
         """A part ended: its time is recorded, the bar moves on by its units."""
         now = time.perf_counter()
-        self.times.append((label, now - self.t))
+        self.times.append((label, now - self.t, _peak_rss()))
         self.t = now
         self._to(self.pos + units, desc)
 
@@ -647,8 +647,20 @@ class RunProgress:
         self.bar.close()
 
     def profile(self) -> str:
-        total = sum(t for _, t in self.times)
-        rows = [f"{label:<40} {t:8.3f} s {100 * t / total:5.1f} %" for label, t in self.times]
-        return "\n".join(["dynavar: profile (wall time of each part)"] + rows + [f"{'total':<40} {total:8.3f} s"])
+        total = sum(t for _, t, _ in self.times) or 1e-9
+        rows = [f"{label:<40} {t:8.3f} s {100 * t / total:5.1f} %" + (f" {m / 1e6:8.0f} MB" if m else "")
+                for label, t, m in self.times]
+        head = "dynavar: profile (wall time of each part" + (", peak resident memory after it)" if self.times and self.times[-1][2] else ")")
+        return "\n".join([head] + rows + [f"{'total':<40} {total:8.3f} s"])
+
+
+def _peak_rss() -> int:
+    """The process's peak resident memory in bytes so far (0 where the platform does not say)."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return 0
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return kb if sys.platform == "darwin" else kb * 1024  # macOS reports bytes, Linux KiB
 
 

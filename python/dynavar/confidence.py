@@ -266,15 +266,21 @@ def check_level(level) -> float:
     return float(level)
 
 
+def chi2_ppf(q, df):
+    """The chi-square quantile, ``2 * gammaincinv(df / 2, q)``: the same numbers as
+    ``scipy.stats.chi2.ppf`` (which computes it so), from ``scipy.special`` only, imported when
+    first needed: ``scipy.stats`` would add 0.35 s and ~45 MB of resident memory to a run."""
+    from scipy.special import gammaincinv
+
+    return 2.0 * gammaincinv(np.asarray(df, dtype=float) / 2.0, q)
+
+
 def interval(devs, edf_values, level: float):
     """Chi-square interval of deviations with `edf_values` degrees of freedom."""
     devs = np.asarray(devs, dtype=float)
     e = np.asarray(edf_values, dtype=float)
-    # scipy.stats is imported here, not with the package (it takes most of the import time)
-    from scipy.stats import chi2
-
-    lo = scale_devs(devs, np.sqrt(e / chi2.ppf((1 + level) / 2, e)))
-    hi = scale_devs(devs, np.sqrt(e / chi2.ppf((1 - level) / 2, e)))
+    lo = scale_devs(devs, np.sqrt(e / chi2_ppf((1 + level) / 2, e)))
+    hi = scale_devs(devs, np.sqrt(e / chi2_ppf((1 - level) / 2, e)))
     return lo, hi
 
 

@@ -475,7 +475,8 @@ def read_text(path, time_column=None, time_unit=None, ignore_time=False) -> Reco
     if delim is None:
         arrays, names = _read_whitespace(path, lines(), start, names)
     else:
-        arrays, names = _read_delimited(path, _split_lines(head_text)[start], lines, start, names, delim, decimal, locate)
+        arrays, names = _read_delimited(path, _split_lines(head_text)[start], lines, start, names, delim, decimal, locate,
+                                        head=(head_text, complete))
     if len(set(names)) != len(names):
         _fail(path, f"header repeats a column name: {names}", line=header_line)
     fmt = "csv"
@@ -526,9 +527,13 @@ def _read_whitespace(path, lines, start, names):
     return {n: data[:, j] for j, n in enumerate(names)}, names
 
 
-def _read_delimited(path, first_line, lines, start, names, delim, decimal, locate):
-    """Delimited text through pyarrow's CSV reader, streamed from the file (types inferred per
-    column); `lines()` gives every line, for messages only."""
+def _read_delimited(path, first_line, lines, start, names, delim, decimal, locate, head=None):
+    """Delimited text through pyarrow's CSV reader, streamed from the file; `lines()` gives
+    every line, for messages only. The column types are first taken from the first megabyte
+    (`head`: its text and whether it is the whole file), which saves pyarrow's type inference
+    about half the memory of the table; a cell that does not fit them (a number turning into
+    text, an integer column turning fractional) makes the reader start again with the types
+    inferred over the whole file, which is also where every message about a cell comes from."""
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
@@ -543,15 +548,26 @@ def _read_delimited(path, first_line, lines, start, names, delim, decimal, locat
     first = first_line.split("#", 1)[0] if not first_line.lstrip().startswith("%") else first_line
     ncol = len(names) if names else len(first.split(delim))
     cols = names or [f"col{j + 1}" for j in range(ncol)]
+    read_options = pcsv.ReadOptions(skip_rows=start, column_names=cols, encoding="utf8")
+    parse_options = pcsv.ParseOptions(delimiter=delim, invalid_row_handler=on_bad)
+
+    def convert(types=None):
+        return pcsv.ConvertOptions(column_types=types, decimal_point=decimal, null_values=["", "nan", "NaN", "NAN", "NA", "null"],
+                                   strings_can_be_null=True, quoted_strings_can_be_null=True)
+
+    def source():
+        return pa.input_stream(str(path), compression="gzip" if _is_gzip(path) else None)
+
+    table = None
+    types = _head_types(head, read_options, parse_options, convert()) if head is not None else None
+    if types:
+        try:
+            table = pcsv.read_csv(source(), read_options=read_options, parse_options=parse_options, convert_options=convert(types))
+        except pa.ArrowInvalid:
+            bad_rows.clear()
     try:
-        source = pa.input_stream(str(path), compression="gzip" if _is_gzip(path) else None)
-        table = pcsv.read_csv(
-            source,
-            read_options=pcsv.ReadOptions(skip_rows=start, column_names=cols, encoding="utf8"),
-            parse_options=pcsv.ParseOptions(delimiter=delim, invalid_row_handler=on_bad),
-            convert_options=pcsv.ConvertOptions(decimal_point=decimal, null_values=["", "nan", "NaN", "NAN", "NA", "null"],
-                                                strings_can_be_null=True, quoted_strings_can_be_null=True),
-        )
+        if table is None:
+            table = pcsv.read_csv(source(), read_options=read_options, parse_options=parse_options, convert_options=convert())
     except pa.ArrowInvalid as exc:
         if bad_rows:
             txt = bad_rows[0].text
@@ -560,6 +576,7 @@ def _read_delimited(path, first_line, lines, start, names, delim, decimal, locat
             got = bad_rows[0].actual_columns
             _fail(path, f"has {got} fields where the {'header' if names else 'first row'} has {ncol} (ragged rows)", line=line)
         _fail(path, f"cannot be read as delimited text ({exc})")
+
     def text_cells(name, vals):
         conv = _numbers(vals, decimal)
         present = np.array([v is not None for v in vals])
@@ -571,14 +588,45 @@ def _read_delimited(path, first_line, lines, start, names, delim, decimal, locat
         return vals.astype(object) if failed.any() else conv
 
     arrays = _arrow_arrays(table, text_cells)
+    del table
+    pa.default_memory_pool().release_unused()  # the table's buffers go back to the system
     return arrays, cols
+
+
+def _head_types(head, read_options, parse_options, convert_options):
+    """Column types of the first megabyte's complete lines, where they are numbers: float64, or
+    int64 for an integer column (time stamps in ns); None when the head says nothing useful."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    text, complete = head
+    raw = text.encode("utf8")
+    if not complete:
+        raw = raw[: raw.rfind(b"\n") + 1]
+    try:
+        t = pcsv.read_csv(pa.py_buffer(raw), read_options=read_options,
+                          parse_options=pcsv.ParseOptions(delimiter=parse_options.delimiter, invalid_row_handler=lambda row: "skip"),
+                          convert_options=convert_options)
+    except (pa.ArrowInvalid, ValueError):
+        return None
+    types = {}
+    for name, typ in zip(t.column_names, t.schema.types):
+        if pa.types.is_floating(typ):
+            types[name] = pa.float64()
+        elif pa.types.is_integer(typ):
+            types[name] = pa.int64()
+    return types or None
 
 
 def _arrow_arrays(table, text_cells=None) -> dict:
     """numpy arrays of an Arrow table's columns: integers without nulls as int64 (time stamps
     keep every bit), other numbers as float64 (null -> NaN), timestamps and dates as
     datetime64[ns], booleans and text as objects (set aside as text later).
-    `text_cells(name, values)`, when given, may turn a text column into numbers (CSV cells)."""
+    `text_cells(name, values)`, when given, may turn a text column into numbers (CSV cells).
+
+    Numbers and times are copied from the Arrow buffers chunk by chunk into one numpy array:
+    pyarrow's own ``to_numpy`` imports pandas (0.3 s and ~50 MB of resident memory) and joins the
+    chunks into a second copy first."""
     import pyarrow as pa
 
     arrays = {}
@@ -586,16 +634,40 @@ def _arrow_arrays(table, text_cells=None) -> dict:
         col = table.column(name)
         typ = col.type
         if pa.types.is_timestamp(typ) or pa.types.is_date(typ):
-            arrays[name] = col.to_numpy(zero_copy_only=False).astype("datetime64[ns]")
+            arrays[name] = _from_buffers(col, pa.timestamp("ns"), np.int64, pa.int64(), np.iinfo(np.int64).min).view("datetime64[ns]")
         elif pa.types.is_integer(typ) and col.null_count == 0:
-            arrays[name] = col.to_numpy()
+            arrays[name] = _from_buffers(col, pa.int64(), np.int64)
         elif pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_null(typ) or pa.types.is_decimal(typ):
-            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.float64)
+            arrays[name] = _from_buffers(col, pa.float64(), np.float64, fill=np.nan)
         elif text_cells is not None and (pa.types.is_string(typ) or pa.types.is_large_string(typ)):
-            arrays[name] = text_cells(name, col.to_numpy(zero_copy_only=False))
+            arrays[name] = text_cells(name, np.array(col.to_pylist(), dtype=object))
         else:
-            arrays[name] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=object)
+            arrays[name] = np.array(col.to_pylist(), dtype=object)
+        del col
     return arrays
+
+
+def _from_buffers(col, typ, dtype, via=None, fill=None) -> np.ndarray:
+    """A fixed-width Arrow column (chunked) as one numpy array of `dtype`: each chunk cast to
+    Arrow type `typ` (then to `via`, an integer type, where `typ` is a time), nulls set to `fill`,
+    and its value buffer copied in place."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    out = np.empty(len(col), dtype=dtype)
+    i = 0
+    for ch in col.chunks:
+        if ch.type != typ:
+            ch = pc.cast(ch, typ)
+        if via is not None:
+            ch = pc.cast(ch, via)
+        if ch.null_count:
+            ch = pc.fill_null(ch, pa.scalar(fill, type=ch.type))
+        k = len(ch)
+        if k:
+            out[i:i + k] = np.frombuffer(ch.buffers()[1], dtype=dtype, count=k, offset=ch.offset * out.itemsize)
+        i += k
+    return out
 
 
 def _numbers(vals, decimal: str) -> np.ndarray:

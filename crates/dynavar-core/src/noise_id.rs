@@ -56,32 +56,46 @@ pub struct NoiseId {
     pub method: IdMethod,
 }
 
-/// Subtracts the least-squares polynomial of degree `deg` in the sample index (modified
-/// Gram-Schmidt on `1, t, t^2` with centred, scaled t).
+/// Subtracts the least-squares polynomial of degree `deg` (at most 2) in the sample index, in
+/// place and without a basis in memory: with `u = i - (n - 1)/2` the discrete orthogonal
+/// (Gram) polynomials of equally spaced points are `1`, `u` and `u^2 - (n^2 - 1)/12`, with sums
+/// of squares `n`, `n (n^2 - 1)/12` and `n (n^2 - 1)(n^2 - 4)/180`; the fit is the sum of the
+/// projections on each.
 fn detrend(z: &mut [f64], deg: usize) {
     let n = z.len();
     if n <= deg {
         return;
     }
-    let c = (n as f64 - 1.0) / 2.0;
-    let sc = if n > 1 { c.max(1.0) } else { 1.0 };
-    let mut basis: Vec<Vec<f64>> = Vec::new();
-    for k in 0..=deg {
-        let mut b: Vec<f64> = (0..n).map(|i| ((i as f64 - c) / sc).powi(k as i32)).collect();
-        for q in &basis {
-            let dot: f64 = b.iter().zip(q).map(|(a, b)| a * b).sum();
-            b.iter_mut().zip(q).for_each(|(a, qv)| *a -= dot * qv);
+    let nf = n as f64;
+    let c = (nf - 1.0) / 2.0;
+    let k2 = (nf * nf - 1.0) / 12.0;
+    let basis = |k: usize, i: usize| -> f64 {
+        let u = i as f64 - c;
+        match k {
+            0 => 1.0,
+            1 => u,
+            _ => u * u - k2,
         }
-        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm > 0.0 {
-            b.iter_mut().for_each(|v| *v /= norm);
-            basis.push(b);
+    };
+    let norms = [nf, nf * k2, nf * (nf * nf - 1.0) * (nf * nf - 4.0) / 180.0];
+    // the projections are taken one after the other from the updated residual (modified
+    // Gram-Schmidt order), which keeps them orthogonal in floating point as well
+    for k in 0..=deg.min(2) {
+        if norms[k] <= 0.0 {
+            continue;
         }
+        let dot: f64 = z.iter().enumerate().map(|(i, v)| v * basis(k, i)).sum();
+        let coef = dot / norms[k];
+        z.iter_mut().enumerate().for_each(|(i, v)| *v -= coef * basis(k, i));
     }
-    for q in &basis {
-        let dot: f64 = z.iter().zip(q).map(|(a, b)| a * b).sum();
-        z.iter_mut().zip(q).for_each(|(a, qv)| *a -= dot * qv);
+}
+
+/// First differences in place: `z[i] = z[i + 1] - z[i]`, one element shorter.
+fn difference(z: &mut Vec<f64>) {
+    for i in 1..z.len() {
+        z[i - 1] = z[i] - z[i - 1];
     }
+    z.pop();
 }
 
 /// Lag-1 autocorrelation about the mean.
@@ -136,7 +150,7 @@ fn acf_id(mut z: Vec<f64>, angle: bool, dmax: u32) -> NoiseId {
             let alpha = (-(2.0 * rho).round() - 2.0 * d as f64 + add) as i32;
             return NoiseId { alpha: alpha.clamp(-2, 2), alpha_est: p + add, method: IdMethod::Acf };
         }
-        z = z.windows(2).map(|w| w[1] - w[0]).collect();
+        difference(&mut z);
         d += 1;
     }
 }
@@ -189,7 +203,9 @@ fn b1_id(prep: &Prepared<'_>, z: &[f64], angle: bool, m: usize) -> Option<NoiseI
 }
 
 /// Identifies the noise class at each factor of `ms` (ascending). `dmax` is 2 for the Allan and
-/// total variances, 3 for the Hadamard variances. `prep` must carry prefix sums.
+/// total variances, 3 for the Hadamard variances. The prefix sums the B1 rule needs (for the
+/// modified variance at the longest factors) are made from `prep`'s series when `prep` has none,
+/// once and only when a factor needs them.
 pub fn identify(prep: &Prepared<'_>, ms: &[usize], dmax: u32) -> Vec<NoiseId> {
     identify_ctl(prep, ms, dmax, Control::none()).expect("a control nobody cancels")
 }
@@ -200,10 +216,16 @@ pub fn identify_ctl(prep: &Prepared<'_>, ms: &[usize], dmax: u32, ctl: &Control)
     let angle = prep.series.data_type == DataType::Angle;
     ctl.add_total(ms.len() as u64);
     let mut out: Vec<Option<NoiseId>> = Vec::with_capacity(ms.len());
+    let mut with_prefix: Option<Prepared<'_>> = None;
     for &m in ms {
         ctl.check()?;
         let z = reduced(prep, m);
-        out.push(if z.len() >= 30 { Some(acf_id(z, angle, dmax)) } else { b1_id(prep, &z, angle, m) });
+        out.push(if z.len() >= 30 {
+            Some(acf_id(z, angle, dmax))
+        } else {
+            let p = if prep.prefix.is_some() { prep } else { with_prefix.get_or_insert_with(|| Prepared::new(prep.series, true)) };
+            b1_id(p, &z, angle, m)
+        });
         ctl.advance(1);
     }
     // fill the factors nothing could identify from the nearest identified one
@@ -243,6 +265,38 @@ mod tests {
             rw[i] += rw[i - 1];
         }
         assert!(ids(&rw, DataType::Rate, &[1, 4, 16]).iter().all(|&a| a == -2));
+    }
+
+    #[test]
+    fn detrend_leaves_a_residual_orthogonal_to_every_power_up_to_its_degree() {
+        // a quadratic plus noise: the residual of the fit must be orthogonal to 1, i and i^2
+        // (the normal equations), and a pure polynomial must vanish
+        for &n in &[3usize, 4, 10, 1001, 40_000] {
+            let noise = lcg_normal(n, 11);
+            for deg in 0..=2usize {
+                let mut z: Vec<f64> = (0..n).map(|i| 3.0 - 0.5 * i as f64 + 1e-3 * (i * i) as f64 + noise[i]).collect();
+                detrend(&mut z, deg);
+                let scale = z.iter().map(|v| v.abs()).fold(0.0, f64::max).max(1.0);
+                for k in 0..=deg {
+                    let c = (n as f64 - 1.0) / 2.0;
+                    let dot: f64 = z.iter().enumerate().map(|(i, v)| v * ((i as f64 - c) / c.max(1.0)).powi(k as i32)).sum();
+                    assert!(dot.abs() <= 1e-9 * scale * n as f64, "n={n} deg={deg} k={k}: {dot}");
+                }
+                let mut p: Vec<f64> = (0..n).map(|i| 2.0 + 0.25 * i as f64 - 1e-4 * ((i * i) as f64) * (deg == 2) as u8 as f64).collect();
+                if deg >= 1 {
+                    detrend(&mut p, deg);
+                    let big = 2.0 + 0.25 * n as f64 + 1e-4 * (n * n) as f64;
+                    assert!(p.iter().all(|v| v.abs() <= 1e-12 * big), "n={n} deg={deg}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn difference_in_place() {
+        let mut z = vec![1.0, 4.0, 9.0, 16.0];
+        difference(&mut z);
+        assert_eq!(z, vec![3.0, 5.0, 7.0]);
     }
 
     #[test]

@@ -219,7 +219,7 @@ fn noise_id<'py>(
                 });
             }
         }
-        let prep = Prepared::new(&series, true);
+        let prep = Prepared::new(&series, false); // prefix sums made by identify only if needed
         identify_ctl(&prep, &ms, dmax, ctl)
     })?;
     let alpha: Vec<i64> = ids.iter().map(|i| i.alpha as i64).collect();
