@@ -2,6 +2,7 @@
 
 import math
 
+import allantools
 import allantools.ci as aci
 import numpy as np
 import pytest
@@ -105,3 +106,60 @@ def test_chi2_quantile_equals_scipy_stats():
     e = np.array([0.3, 1.0, 1.7, 10.0, 123.4, 1e4, 1e7])
     for q in (0.005, 0.1585, 0.5, 0.8415, 0.995):
         np.testing.assert_allclose(chi2_ppf(q, e), chi2.ppf(q, e), rtol=1e-13)
+
+
+def test_an_allantools_curve_gets_the_same_intervals_and_fit_as_our_own():
+    rng = np.random.default_rng(5)
+    y = rng.standard_normal(50_000) + np.cumsum(rng.standard_normal(50_000)) * 1e-3
+    for est in ("oadev", "adev", "mdev", "hdev", "ohdev", "totdev", "tdev"):
+        theirs = getattr(allantools, est)(y, rate=20.0, data_type="freq", taus="octave")
+        ours = getattr(dynavar, est)(y, rate=20.0, taus="octave")
+        k = min(len(ours.taus), len(theirs[0]))
+        a = dynavar.confidence(ours).alpha[:k]
+        got = dynavar.confidence(tuple(v[:k] for v in theirs), alpha=a, rate=20.0, n=len(y), estimator=est)
+        want = dynavar.confidence(ours, alpha=dynavar.confidence(ours).alpha)
+        np.testing.assert_allclose(got.edf, want.edf[:k], rtol=1e-12)
+        np.testing.assert_allclose(got.lo, want.lo[:k], rtol=1e-9)  # the deviations agree to ~1e-12
+        if est in ("oadev", "adev") and len(theirs[0]) == len(ours.taus):
+            f1 = dynavar.fit_noise(theirs, rate=20.0, n=len(y), estimator=est, alpha=a, units="deg/s")
+            f2 = dynavar.fit_noise(ours, units="deg/s", alpha=a)
+            for term in "NBK":
+                assert getattr(f1, term) == pytest.approx(getattr(f2, term), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("est", ["oadev", "adev", "totdev", "ohdev", "mdev", "tdev"])
+def test_noise_classes_from_the_slopes_of_power_law_curves(est):
+    from dynavar.confidence import alpha_from_slopes
+
+    taus = np.geomspace(0.1, 1000, 15)
+    classes = [2, 0, -1, -2] if est not in ("mdev", "tdev") else [2, 1, 0, -1, -2]
+    if est == "ohdev":
+        classes += [-3, -4]
+    for alpha in classes:
+        # SP 1065 Table 7: AVAR, HVAR and MVAR go as tau^(-alpha-1) (AVAR: tau^-2 for both PM
+        # classes), TVAR as tau^(1-alpha)
+        if est == "tdev":
+            mu = 1 - alpha
+        elif est == "mdev":
+            mu = -alpha - 1
+        else:
+            mu = -2 if alpha >= 1 else -alpha - 1
+        got = alpha_from_slopes(taus, taus ** (mu / 2), est)
+        assert (got == alpha).all(), (alpha, got)
+
+
+def test_an_allantools_tuple_needs_what_sets_the_degrees_of_freedom():
+    y = np.random.default_rng(0).standard_normal(4096)
+    t = allantools.oadev(y, rate=10.0, taus="octave")
+    with pytest.raises(dynavar.InvalidArgumentError, match="needs rate=, n=, estimator="):
+        dynavar.confidence(t)
+    with pytest.raises(dynavar.InvalidArgumentError, match="needs n=, estimator="):
+        dynavar.fit_noise(t, rate=10.0)
+    with pytest.raises(dynavar.InvalidArgumentError, match="not a multiple of 1/rate"):
+        dynavar.confidence(t, rate=3.0, n=4096, estimator="oadev")
+    with pytest.raises(dynavar.InvalidArgumentError, match="is n the record's length"):
+        dynavar.confidence(t, rate=10.0, n=100, estimator="oadev")
+    with pytest.raises(dynavar.InvalidArgumentError, match="not one of"):
+        dynavar.confidence(t, rate=10.0, n=4096, estimator="allan")
+    with pytest.raises(dynavar.InvalidArgumentError, match="apply to an allantools tuple"):
+        dynavar.confidence(dynavar.oadev(y, rate=10.0), rate=10.0)

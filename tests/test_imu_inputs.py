@@ -503,3 +503,24 @@ def test_fractional_time_steps_that_could_be_seconds_or_milliseconds_are_refused
     # a step between 1 ms and 1 s is read as seconds
     rel, how = clock_seconds("time", np.arange(200) * 0.01 + 1e-6, "f")
     assert "fractional seconds" in how and np.median(np.diff(rel)) == pytest.approx(0.01)
+
+
+def test_column_types_that_change_after_the_first_megabyte(tmp_path):
+    # the reader takes the column types from the first megabyte; an integer column that turns
+    # fractional later, or a float column with empty cells later, is still read in full
+    from dynavar import io
+
+    n = 200_000
+    k = np.arange(n)
+    ints = k.astype(float)
+    ints[150_000:] += 0.5  # integers in the head, fractions far beyond it
+    vals = np.sin(k / 7.0)
+    lines = ["count,v"] + [f"{int(a) if a == int(a) else float(a)!r},{float(b)!r}" for a, b in zip(ints, vals)]
+    lines[180_001] = lines[180_001].split(",")[0] + ","  # an empty cell beyond the head
+    (tmp_path / "t.csv").write_text("\n".join(lines) + "\n")
+    assert (tmp_path / "t.csv").stat().st_size > 2 * 2**20
+    rec = io.read(tmp_path / "t.csv")
+    np.testing.assert_array_equal(rec.columns["count"], ints)
+    want = vals.copy()
+    want[180_000] = np.nan
+    np.testing.assert_array_equal(rec.columns["v"], want)

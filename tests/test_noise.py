@@ -169,7 +169,7 @@ def test_batched_nnls_equals_scipy():
     A = design(taus)
     avar = (A @ np.array([0.0, 1.0, 0.3, 0.01, 0.0]))[None, :] * np.exp(0.3 * rng.standard_normal((50, 14)))
     edf = np.full((50, 14), 30.0)
-    c, _, _ = fit_curves(taus, avar, edf, passes=1)
+    c, _, _, _ = fit_curves(taus, avar, edf, passes=1)
     for e in range(50):
         w = 1 / (avar[e] * np.sqrt(2 / 30))
         ref, _ = nnls(A * w[:, None], avar[e] * w)
@@ -193,7 +193,7 @@ def test_many_epochs_fit_quickly_and_match_single_fits():
     fit = r.fit_noise(units="deg/h", terms="NK")  # the simulator's default unit
     assert len(fit.N) == len(r.epochs) > 9000
     e = 1234
-    c, _, _ = fit_curves(r.taus, r.devs[e : e + 1] ** 2, r.edf()[e : e + 1], "NK")
+    c, _, _, _ = fit_curves(r.taus, r.devs[e : e + 1] ** 2, r.edf()[e : e + 1], "NK")
     assert fit.N[e] == pytest.approx(math.sqrt(c[0, 0]) / 60)
 
 
@@ -215,3 +215,34 @@ def test_gyro_startup_option():
     diff = s.data - base.data  # the drift plus the extra noise of the gain
     assert diff[:100].mean() > 3.5 and abs(diff[-1000:].mean()) < 0.1
     assert np.std(diff[:100] - 5 * np.exp(-np.arange(100) / 10.0 / 50.0)) > np.std(diff[-1000:])
+
+
+def _model_curve(taus, N=1.0, B=0.05, K=0.002):
+    from dynavar.noise import _LN2PI
+
+    return np.sqrt(N**2 / taus + _LN2PI * B**2 + K**2 * taus / 3)
+
+
+@pytest.mark.parametrize("taus, edf, apart", [
+    (np.geomspace(0.01, 1e5, 24), 30.0, False),  # the floor and the +1/2 slope both in view
+    (np.geomspace(300, 3000, 5), 1e4, False),     # a narrow span, but measured precisely
+    (np.geomspace(300, 3000, 5), 30.0, True),     # a narrow span around the corner, few degrees of freedom
+])
+def test_b_and_k_are_separable_only_where_the_curve_tells_them_apart(taus, edf, apart):
+    # exact model curves (closed form): the fit recovers B and K, and says whether the curve's
+    # taus and their precision could have told the two apart
+    f = dynavar.fit_noise(taus, _model_curve(taus), edf=np.full(len(taus), edf), terms="NBK")
+    assert f.B == pytest.approx(0.05, rel=1e-9) and f.K == pytest.approx(0.002, rel=1e-9)
+    assert f.not_separable["BK"] is apart
+    assert -1.0 <= f.correlation["BK"] < 0  # the floor and the slope always trade off somewhat
+
+
+def test_separability_per_window_follows_each_window():
+    # a batch of curves: the precise ones are separable, the imprecise narrow ones are not
+    from dynavar.noise import fit_coefficients, not_separable
+
+    taus = np.geomspace(300, 3000, 5)
+    d = np.tile(_model_curve(taus), (4, 1))
+    edf = np.array([[1e4], [30.0], [1e4], [30.0]]) * np.ones(5)
+    _, _, corr, signif = fit_coefficients(taus, d, edf, "NBK")
+    np.testing.assert_array_equal(not_separable(corr, signif)["BK"], [False, True, False, True])

@@ -47,6 +47,33 @@ def test_a_surface_too_large_for_the_machine_is_an_error_not_an_abort():
     assert isinstance(dynavar.TooLargeError("x"), dynavar.DynavarError)
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux") or os.confstr("CS_GNU_LIBC_VERSION") is None, reason="glibc only")
+def test_the_command_line_has_freed_blocks_returned_to_the_system():
+    # after a 2 MiB block is freed, glibc keeps the next 1 MiB block in its heap (where it stays
+    # resident after free); once dynavar's setting is made, the block is mapped on its own
+    code = textwrap.dedent("""
+        import ctypes, sys, numpy as np
+        class MI(ctypes.Structure):
+            _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                        "fsmblks", "uordblks", "fordblks", "keepcost")]
+        libc = ctypes.CDLL(None)
+        libc.mallinfo2.restype = MI
+        a = np.ones(2**18); del a
+        if sys.argv[1] == "set":
+            from dynavar._memory import return_freed_memory
+            assert return_freed_memory()
+        h0 = libc.mallinfo2().hblks
+        b = np.ones(2**17)
+        print(libc.mallinfo2().hblks - h0)
+    """)
+    import ctypes
+
+    if not hasattr(ctypes.CDLL(None), "mallinfo2"):
+        pytest.skip("glibc before 2.33 has no mallinfo2")
+    mapped = {m: int(subprocess.run([sys.executable, "-c", code, m], capture_output=True, text=True, check=True).stdout) for m in ("default", "set")}
+    assert mapped == {"default": 0, "set": 1}
+
+
 def test_memory_limit_is_applied_and_restored():
     y = np.random.default_rng(1).standard_normal(20000)
     default = dynavar.memory_limit()

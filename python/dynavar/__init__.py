@@ -21,7 +21,7 @@ from .errors import (
     TooShortError,
 )
 from ._memory import memory_limit, set_memory_limit
-from .static import StaticResult, adev, hdev, mdev, oadev, ohdev, tdev, totdev
+from .static import StaticResult, adev, from_allantools, hdev, mdev, oadev, ohdev, tdev, totdev
 
 __all__ = [
     "__version__",
@@ -33,6 +33,7 @@ __all__ = [
     "ohdev",
     "totdev",
     "StaticResult",
+    "from_allantools",
     "davar",
     "kdtvar",
     "DynamicResult",

@@ -49,3 +49,28 @@ def memory_limit() -> int:
 
 
 set_memory_limit()
+
+
+_M_MMAP_THRESHOLD = -3  # glibc's malloc.h
+
+
+def return_freed_memory(threshold: int = 1 << 20) -> bool:
+    """Have glibc's malloc map every block of at least `threshold` bytes on its own, so that
+    freeing it returns it to the system at once.
+
+    By default glibc raises this threshold each time such a block is freed (up to 32 MiB), after
+    which the data-sized arrays of the next step (a column, the core's sums) come from the heap
+    and stay resident after they are freed: the resident memory of a run grows step by step
+    although its live data do not. This setting is process-wide, so the command line makes it
+    for its own process; a library call never does. Returns False where the C library is not
+    glibc (nothing to do there).
+    """
+    import ctypes
+    import platform
+
+    if platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        return bool(ctypes.CDLL(None).mallopt(_M_MMAP_THRESHOLD, int(threshold)))
+    except (OSError, AttributeError):
+        return False

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
+from . import static as static_estimators
 from .confidence import confidence
 from .dynamic import davar, default_windows, kdtvar
 from .errors import InvalidArgumentError
@@ -107,6 +108,7 @@ class AxisResult:
     verdict: str = ""
     axis: Axis | None = None  # set by analyze_axis, which makes every AxisResult
     readoffs: list | None = None
+    whole: object = None  # the whole record's deviation by the dynamic estimator at the surface's taus
 
 
 def _verdict(r, dfit, terms) -> str:
@@ -178,6 +180,7 @@ def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None, step=None) -
         warnings.simplefilter("ignore")
         dfit = r.fit_noise(units=units, terms=terms, alpha=alpha)
     res.dynamic, res.dfit = r, dfit
+    res.whole = getattr(static_estimators, r.estimator)(y, rate=rate, data_type=dt, taus=list(r.taus))
     res.verdict = _verdict(r, dfit, terms)
     step("fit")
     return res
@@ -207,6 +210,7 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
     with stage as tmp:
         figures = {}
         used = set()
+        tu = plots.choose_time_unit(record.n / rate)  # one time unit for every figure of the report
         for a in results:
             safe = _file_stem(a.name, used)
             f = f"adev_{safe}.png"
@@ -214,14 +218,15 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
             figures.setdefault(a.name, []).append(f)
             if a.dynamic is not None:
                 r = a.dynamic
-                for kind, fig in (
-                    ("surface", plots.surface3d(r, a.units, f"{a.name}: {r.params['method'].upper()} ({r.estimator})")),
-                    ("heatmap", plots.heatmap(r, a.units, f"{a.name}: dynamic {r.estimator}")),
-                    ("window", plots.window(r, f"{a.name}: window kurtosis and length")),
-                    ("coefficients", plots.coefficients(r, a.dfit, f"{a.name}: noise coefficients per window")),
+                for kind, draw in (
+                    ("surface", lambda: plots.surface3d(r, a.units, f"{a.name}: {r.params['method'].upper()} ({r.estimator})", time_unit=tu)),
+                    ("normalised", lambda: plots.heatmap(r, a.units, f"{a.name}: {r.estimator} over the whole record's",
+                                                         reference=a.whole, time_unit=tu)),
+                    ("window", lambda: plots.window(r, f"{a.name}: window kurtosis and length", time_unit=tu)),
+                    ("coefficients", lambda: plots.coefficients(r, a.dfit, f"{a.name}: noise coefficients per window", time_unit=tu)),
                 ):
                     f = f"{kind}_{safe}.png"
-                    plots.save(fig, tmp / f)
+                    plots.save(draw(), tmp / f)  # one figure in memory at a time
                     figures[a.name].append(f)
             step(f"figures {a.name}")
         # surface.csv (every epoch up to CSV_MAX_EPOCHS per axis, else every k-th) and, when it
@@ -253,21 +258,22 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
             head = ["axis", "epoch_s", "start", "length", "kurtosis"]
             for k in TERMS:
                 head += [k, f"{k}_sd", f"{k}_unit"]
-            w.writerow(head + ["data_unit"])
+            w.writerow(head + ["data_unit", "not_separable"])
             for a in results:
                 data_unit = a.axis.data_unit
                 if a.dynamic is None:
                     row = [a.name, "", "", a.static.n_samples, ""]
                     for k in TERMS:
                         row += [f"{getattr(a.fit, k):.8g}", f"{a.fit.uncertainty[k]:.8g}", a.fit.units[k]]
-                    w.writerow(row + [data_unit])
+                    w.writerow(row + [data_unit, " ".join(p for p, m in a.fit.not_separable.items() if m)])
                     continue
                 r, f = a.dynamic, a.dfit
+                apart = {p: np.asarray(m) for p, m in f.not_separable.items()}
                 for e in range(len(r.epochs)):
                     row = [a.name, f"{r.epochs[e]:.10g}", int(r.start[e]), int(r.length[e]), f"{r.kurtosis[e]:.8g}"]
                     for k in TERMS:
                         row += [f"{np.asarray(getattr(f, k))[e]:.8g}", f"{np.asarray(f.uncertainty[k])[e]:.8g}", f.units[k]]
-                    w.writerow(row + [data_unit])
+                    w.writerow(row + [data_unit, " ".join(p for p, m in apart.items() if m[e])])
         # kalibr.yaml
         kalibr, kalibr_warnings = kalibr_yaml(results, rate, record.topic)
         (tmp / "kalibr.yaml").write_text(kalibr)
@@ -300,6 +306,8 @@ def write_outputs(results, record, rate, opts: Options, out_dir, step=None, samp
                     "coefficients_over_time": {
                         k: {"median": float(np.nanmedian(getattr(f, k))), "p05": float(np.nanpercentile(getattr(f, k), 5)),
                             "p95": float(np.nanpercentile(getattr(f, k), 95)), "unit": f.units[k]} for k in f.terms},
+                    # the share of windows in which each pair of neighbouring terms trades off
+                    "not_separable": {p: float(np.mean(m)) for p, m in f.not_separable.items()},
                 }
             summary["axes"][a.name] = entry
         step("tables")
@@ -477,6 +485,18 @@ class Analysis:
         if progress is not None:
             step = lambda label: progress.step(label, 1, "figures" if label.startswith("figures") else "report")  # noqa: E731
         return write_outputs(self.axes, self.record, self.rate, self.options, out, sampling=self.sampling, step=step)
+
+    def release_samples(self):
+        """Drop the samples (the record's columns and each axis' data): what the report writes
+        needs only the results, so a command-line run frees the data before the figures."""
+        self.record.columns = {}
+        for a in self.axes:
+            if a.dynamic is not None:
+                a.dynamic.kurtosis  # materialised while the samples are there (the window figure draws it)
+            for r in (a.static, a.whole, a.dynamic):
+                if r is not None:
+                    r._data = None
+            a.data = None
 
     def plot(self):
         """The Allan deviation of every axis with its confidence band and fitted model (one

@@ -37,6 +37,7 @@ def _analyze(args) -> int:
                   ignore_time=args.ignore_time, out=args.out or "dynavar-out", progress=run)
     for name in res.skipped:
         sys.stderr.write(f"dynavar: note: column {name!r} is constant (a dead axis?) or nearly empty; skipped\n")
+    res.release_samples()  # the outputs need the results only
     summary = res.report(args.out or "dynavar-out", progress=run)
     run.close()
     if args.profile:
@@ -133,6 +134,10 @@ def main(argv=None) -> int:
     from .errors import DynavarError
 
     args = build_parser().parse_args(argv)
+    if args.command in ("analyze", "demo"):
+        from ._memory import return_freed_memory
+
+        return_freed_memory()  # this process is ours: freed arrays go back to the system
     if args.command == "analyze":
         from .analysis import RunProgress
 

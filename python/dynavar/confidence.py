@@ -199,10 +199,35 @@ def check_alpha(alpha, n: int, estimator: str) -> np.ndarray:
     return a
 
 
+def alpha_from_slopes(taus, devs, estimator: str) -> np.ndarray:
+    """Noise classes from the local slopes of a deviation curve, for a curve without its data.
+
+    With the variance going as ``tau^mu`` (``mu`` twice the log-log slope of the deviation, taken
+    by central differences), the power law ``S_y(f) ~ f^alpha`` gives ``alpha = -mu - 1`` for the
+    Allan, Hadamard and total variances and the modified variance, and ``alpha = 1 - mu`` for
+    the time variance (``TVAR = tau^2 MVAR / 3``) (NIST SP 1065, Table 7). The classes are
+    rounded and kept in the estimator's range. The Allan-type variances have the same slope for
+    white and flicker PM; that slope is read as white PM (alpha = 2), the quantisation noise of a
+    gyroscope. The data themselves identify better (lag-1 autocorrelation, B1): use them when
+    you have them."""
+    t = np.asarray(taus, dtype=float)
+    d = np.asarray(devs, dtype=float)
+    if t.size < 2:
+        raise InvalidArgumentError("a curve of one tau has no slope to identify the noise from; pass alpha=")
+    mu = 2.0 * np.gradient(np.log(d), np.log(t))
+    alpha = np.round(1.0 - mu if estimator == "tdev" else -mu - 1.0)
+    if estimator not in ("mdev", "tdev"):
+        alpha = np.where(alpha >= 1, 2, alpha)  # the PM slope: white PM
+    lo = -4 if _FAMILY[estimator][0] == 3 else -2
+    return np.clip(alpha, lo, 2).astype(np.int64)
+
+
 def identify_noise(res) -> np.ndarray:
-    """Integer noise class alpha at each tau of a static result (lag-1 ACF, B1 fallback)."""
+    """Integer noise class alpha at each tau of a static result (lag-1 ACF, B1 fallback); a
+    result without its data (:func:`dynavar.static.from_allantools`) from its slopes
+    (:func:`alpha_from_slopes`)."""
     if res._data is None:
-        raise InvalidArgumentError("this result carries no data to identify the noise from; pass alpha=")
+        return alpha_from_slopes(res.taus, res.devs, res.estimator)
     dmax = _FAMILY[res.estimator][3]
     alpha, _, _ = _core.noise_id(res._data, res.rate, res.data_type, [int(m) for m in res.m], dmax)
     return alpha.astype(np.int64)
@@ -284,7 +309,40 @@ def interval(devs, edf_values, level: float):
     return lo, hi
 
 
-def confidence(res, level: float = 0.683, alpha=None) -> Confidence:
+def is_curve(res) -> bool:
+    """Whether `res` is a curve as allantools returns it: ``(taus, devs, errs, ns)`` or
+    ``(taus, devs)``, each an array."""
+    from .static import StaticResult
+
+    if isinstance(res, StaticResult) or not isinstance(res, (tuple, list)) or len(res) not in (2, 4):
+        return False
+    try:
+        return all(np.ndim(v) == 1 for v in res[:2])
+    except Exception:  # noqa: BLE001 - ragged or odd objects are not a curve
+        return False
+
+
+def curve_result(res, rate=None, n=None, estimator=None, data_type="freq"):
+    """`res` itself, or, for allantools' ``(taus, devs, errs, ns)`` tuple (or ``(taus, devs)``),
+    the :class:`StaticResult` of :func:`dynavar.static.from_allantools`, which needs `rate`, `n`
+    and `estimator`: refused with the missing names otherwise."""
+    from .static import from_allantools
+
+    given = {"rate": rate, "n": n, "estimator": estimator}
+    if not is_curve(res):
+        extra = [k for k, v in given.items() if v is not None]
+        if extra:
+            raise InvalidArgumentError(f"{', '.join(extra)} apply to an allantools tuple (taus, devs, errs, ns), not to a {type(res).__name__}")
+        return res
+    missing = [k for k, v in given.items() if v is None]
+    if missing:
+        raise InvalidArgumentError(
+            f"an allantools result (taus, devs, errs, ns) needs {', '.join(f'{k}=' for k in missing)}: the record's sampling "
+            "rate in Hz, its number of samples and the allantools function that made it (they set the degrees of freedom)")
+    return from_allantools(res, rate=rate, n=n, estimator=estimator, data_type=data_type)
+
+
+def confidence(res, level: float = 0.683, alpha=None, *, rate=None, n=None, estimator=None, data_type="freq") -> Confidence:
     """Confidence intervals for a static result.
 
     Parameters
@@ -295,7 +353,12 @@ def confidence(res, level: float = 0.683, alpha=None) -> Confidence:
         Confidence level in (0, 1).
     alpha : int or array_like of int, optional
         Noise class per tau (2 white PM ... -2 random-walk FM); identified from the data when
-        omitted. For a bias-corrected TOTDEV the classes of the correction are reused.
+        omitted (from the curve's slopes for a curve without data). For a bias-corrected TOTDEV
+        the classes of the correction are reused.
+    rate, n, estimator, data_type
+        For a curve computed elsewhere: `res` may be allantools' ``(taus, devs, errs, ns)``
+        with the sampling rate in Hz, the number of samples and the allantools function's name
+        (:func:`dynavar.static.from_allantools`).
 
     Returns
     -------
@@ -304,6 +367,7 @@ def confidence(res, level: float = 0.683, alpha=None) -> Confidence:
     from .dynamic import DynamicResult
     from .static import StaticResult
 
+    res = curve_result(res, rate, n, estimator, data_type)
     if isinstance(res, DynamicResult):
         raise InvalidArgumentError("confidence() takes a static result; for a DynamicResult use r.confidence(level)")
     if not isinstance(res, StaticResult):

@@ -142,8 +142,8 @@ class DynamicResult:
         if method != "wnnls":
             raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
         e = self.edf(alpha)
-        internal, sd_int = fit_coefficients(self.taus, self.devs, e, terms)
-        return _make_fit(internal, sd_int, units, "wnnls", terms, "edf")
+        internal, sd_int, corr, signif = fit_coefficients(self.taus, self.devs, e, terms)
+        return _make_fit(internal, sd_int, units, "wnnls", terms, "edf", corr, signif)
 
     def to_frame(self):
         """Long-format :class:`pandas.DataFrame` with columns epoch, tau, dev, n (pandas needed)."""

@@ -91,9 +91,13 @@ class Record:
     topic: str | None = None
     format: str = "csv"
 
+    def __post_init__(self):
+        self._n = len(next(iter(self.columns.values()))) if self.columns else 0
+
     @property
     def n(self) -> int:
-        return len(next(iter(self.columns.values())))
+        """Samples per column (kept when the columns are released after the analysis)."""
+        return self._n
 
 
 def _fail(path, msg, line=None, col=None):

@@ -105,7 +105,7 @@ def _irls(A, y, valid, r2, eps, passes):
         model = c @ A.T
         level = np.where(valid & (model > 0), model, level)
     chi2 = np.sum((w * (model - y)) ** 2, axis=1)
-    return c, act, inv, chi2
+    return c, act, inv, chi2, w
 
 
 def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: float = 4.0):
@@ -130,7 +130,7 @@ def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: flo
     y = np.where(valid, avar, 0.0)
     r2 = 2.0 / e
     eps = np.zeros(E)
-    c, act, inv, chi2 = _irls(A, y, valid, r2, eps, passes)
+    c, act, inv, chi2, w = _irls(A, y, valid, r2, eps, passes)
     dof = np.maximum(1, valid.sum(axis=1) - act.sum(axis=1))
     bad = (chi2 / dof > misfit) & (edf is not None)
     if bad.any():
@@ -141,17 +141,39 @@ def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: flo
         hi = np.full(nb, 0.5)
         for _ in range(14):
             mid = 0.5 * (lo + hi)
-            _, act_t, _, chi_t = _irls(A, yb, vb, rb, 10.0**mid, passes)
+            _, act_t, _, chi_t, _ = _irls(A, yb, vb, rb, 10.0**mid, passes)
             dof_t = np.maximum(1, vb.sum(axis=1) - act_t.sum(axis=1))
             too_big = chi_t / dof_t > 1.0
             lo = np.where(too_big, mid, lo)
             hi = np.where(~too_big, mid, hi)
-        c_b, act_b, inv_b, _ = _irls(A, yb, vb, rb, 10.0**hi, passes)
-        c, act, inv = c.copy(), act.copy(), inv.copy()
-        c[bad], act[bad], inv[bad] = c_b, act_b, inv_b
+        c_b, act_b, inv_b, _, w_b = _irls(A, yb, vb, rb, 10.0**hi, passes)
+        c, act, inv, w = c.copy(), act.copy(), inv.copy(), w.copy()
+        c[bad], act[bad], inv[bad], w[bad] = c_b, act_b, inv_b, w_b
     sd = np.sqrt(np.clip(np.einsum("ekk->ek", inv), 0, None))
     sd[~act] = np.nan
-    return c, sd, act
+    corr, sd_all = _all_terms(A, w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(sd_all > 0, c / sd_all, np.nan)
+    return c, sd, act, (corr, z)
+
+
+def _all_terms(A, w):
+    """The covariance of the unconstrained weighted least-squares estimates of all p terms, with
+    the final weights `w` (E, T): correlation matrices (E, p, p), how strongly the data let one
+    term stand in for another, and standard errors (E, p) with every term free. NaN where the
+    normal matrix is singular (fewer informative taus than terms)."""
+    scale = np.sqrt(np.nanmean(A**2, axis=0))
+    M = w[:, :, None] * (A / scale)[None, :, :]
+    G = M.transpose(0, 2, 1) @ M
+    lam, V = np.linalg.eigh(G)
+    ok = lam[:, 0] > 1e-13 * lam[:, -1]
+    inv = (V / np.where(ok[:, None], lam, 1.0)[:, None, :]) @ V.transpose(0, 2, 1)
+    d = np.sqrt(np.clip(np.einsum("ekk->ek", inv), 1e-300, None))
+    corr = inv / d[:, :, None] / d[:, None, :]
+    corr[~ok] = np.nan
+    sd = d / scale
+    sd[~ok] = np.nan
+    return corr, sd
 
 
 # internal coefficient k at scaled taus (tau / 2^et) and devs (dev / 2^ed) times these powers
@@ -181,6 +203,12 @@ def fit_coefficients(taus, devs, edf, terms: str = TERMS):
     coef, sd : dict of ndarray, shape (E,)
         Each term's coefficient (0 where not selected or fitted to zero) and its standard error
         (NaN where inactive), in the data's rate unit with time in seconds.
+    corr : dict of ndarray, shape (E,)
+        For each pair of neighbouring selected terms ("NB", "BK", ...), the correlation of their
+        unconstrained estimates (:func:`_all_terms`).
+    signif : dict of ndarray, shape (E,)
+        For each selected term, its fitted variance coefficient over its standard error with
+        every term free (see :func:`not_separable`).
     """
     t = np.asarray(taus, dtype=float)
     d = np.atleast_2d(np.asarray(devs, dtype=float))
@@ -188,16 +216,41 @@ def fit_coefficients(taus, devs, edf, terms: str = TERMS):
     et = 2 * int(np.round(np.mean(np.log2(t)) / 2))
     finite = d[np.isfinite(d)]
     ed = int(np.frexp(finite.max())[1]) if finite.size else 0
-    c, sdc, act = fit_curves(np.ldexp(t, -et), np.ldexp(d, -ed) ** 2, edf, terms)
+    c, sdc, act, (corr, z) = fit_curves(np.ldexp(t, -et), np.ldexp(d, -ed) ** 2, edf, terms)
     coef = {k: np.zeros(E) for k in TERMS}
     sd = {k: np.full(E, np.nan) for k in TERMS}
+    pairs = {terms[j] + terms[j + 1]: corr[:, j, j + 1] for j in range(len(terms) - 1)}
+    signif = {k: z[:, j] for j, k in enumerate(terms)}
     for j, k in enumerate(terms):
         back = int(ed + _TAU_POWER[k] * et)  # et is even: an integer exponent
         root = np.sqrt(c[:, j])
         coef[k] = np.ldexp(root, back)
         with np.errstate(divide="ignore", invalid="ignore"):
             sd[k] = np.ldexp(np.where(act[:, j] & (c[:, j] > 0), sdc[:, j] / (2 * root), np.nan), back)
-    return coef, sd
+    return coef, sd, pairs, signif
+
+
+SEPARABLE_CORRELATION = -0.5  # below it, one term of a pair can stand in for the other
+SEPARABLE_SIGMAS = 2.0  # a variance term this many standard errors above zero is determined
+
+
+def not_separable(corr, signif) -> dict:
+    """For each pair of neighbouring terms ("BK", ...): where the data do not tell the two apart.
+
+    A pair is not separable in a curve when their estimates trade off (correlation of the
+    unconstrained estimates below :data:`SEPARABLE_CORRELATION`) and neither is determined on
+    its own: each variance term (``B^2``, ``K^2``) lies less than :data:`SEPARABLE_SIGMAS`
+    standard errors above zero once its partner is free to vary. There the pair's coefficients
+    move together from window to window (one drops to zero as the other rises): their
+    combination is measured, each one is not. `corr` and `signif` as returned by
+    :func:`fit_coefficients`; arrays of shape (E,) (bool)."""
+    out = {}
+    for pair, rho in corr.items():
+        weak = np.ones(np.shape(rho), dtype=bool)
+        for k in pair:
+            weak &= ~(np.asarray(signif[k]) >= SEPARABLE_SIGMAS)
+        out[pair] = weak & (np.asarray(rho) < SEPARABLE_CORRELATION)
+    return out
 
 
 @dataclass
@@ -219,6 +272,12 @@ class NoiseFit:
         data's own unit).
     method : str
         "wnnls" (weighted non-negative least squares) or "slopes" (asymptote read-off).
+    correlation : dict
+        For each pair of neighbouring fitted terms ("NB", "BK", ...) the correlation of their
+        unconstrained estimates (float, or (E,) array); empty for "slopes".
+    not_separable : dict
+        For the same pairs: True (per epoch) where the data do not tell the two terms apart
+        (:func:`not_separable`): read their sum, not each one.
     """
 
     Q: float | np.ndarray
@@ -232,6 +291,8 @@ class NoiseFit:
     method: str
     terms: str = TERMS
     weights: str = "edf"
+    correlation: dict = field(default_factory=dict)
+    not_separable: dict = field(default_factory=dict)
     _internal: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
@@ -240,7 +301,8 @@ class NoiseFit:
         return {
             k: {"value": conv(getattr(self, k)), "uncertainty": conv(self.uncertainty[k]), "unit": self.units[k]}
             for k in TERMS
-        } | {"rate_units": self.rate_units, "method": self.method, "weights": self.weights}
+        } | {"rate_units": self.rate_units, "method": self.method, "weights": self.weights,
+             "not_separable": {p: (v.tolist() if isinstance(v, np.ndarray) else bool(v)) for p, v in self.not_separable.items()}}
 
     def model_adev(self, taus) -> np.ndarray:
         """The fitted model's Allan deviation at `taus` (seconds), in the rate unit."""
@@ -267,11 +329,18 @@ class NoiseFit:
         return {f"{prefix}_noise_density": value("N"), f"{prefix}_random_walk": value("K")}
 
 
-def _make_fit(internal: dict, sd_internal: dict, units: str, method: str, terms: str, weights: str) -> NoiseFit:
+def _make_fit(internal: dict, sd_internal: dict, units: str, method: str, terms: str, weights: str, corr=None,
+              signif=None) -> NoiseFit:
     vals = {k: internal[k] * to_report_factor(k, units) for k in TERMS}
     unc = {k: sd_internal[k] * to_report_factor(k, units) for k in TERMS}
+    corr = corr or {}
+    apart = not_separable(corr, signif) if corr else {}
+    scalar = lambda v: float(v[0]) if np.ndim(v) else float(v)  # noqa: E731
+    if not isinstance(internal["N"], np.ndarray):  # one curve: plain values
+        corr = {p: scalar(v) for p, v in corr.items()}
+        apart = {p: bool(np.ravel(v)[0]) for p, v in apart.items()}
     return NoiseFit(**vals, uncertainty=unc, units=report_units(units), rate_units=units, method=method,
-                    terms=terms, weights=weights, _internal=internal)
+                    terms=terms, weights=weights, correlation=corr, not_separable=apart, _internal=internal)
 
 
 def readoffs(taus, devs, units=None) -> list:
@@ -354,7 +423,8 @@ def _check_curve(taus: np.ndarray, devs: np.ndarray) -> None:
         )
 
 
-def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wnnls", alpha=None) -> NoiseFit:
+def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wnnls", alpha=None, rate=None, n=None,
+              estimator=None, data_type="freq") -> NoiseFit:
     """Fit the IEEE-952 coefficients to a deviation curve.
 
     Parameters
@@ -378,16 +448,24 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
         Weighted non-negative least squares, or the textbook read-off of the asymptotes.
     alpha : array_like of int, optional
         Noise class per tau for the EDF of a result (e.g. ``dynavar.confidence(res).alpha``, to
-        avoid identifying it twice); identified from the data when omitted.
+        avoid identifying it twice); identified from the data when omitted (from the curve's
+        slopes for a curve without data).
+    rate, n, estimator, data_type
+        For a curve computed elsewhere: `res` may be allantools' ``(taus, devs, errs, ns)``
+        with the sampling rate in Hz, the number of samples and the allantools function's name
+        (:func:`dynavar.static.from_allantools`).
 
     Returns
     -------
     NoiseFit
     """
-    from .confidence import check_alpha, identify_noise
+    from .confidence import check_alpha, curve_result, identify_noise, is_curve
     from .confidence import edf as edf_of
     from .dynamic import DynamicResult
     from .static import StaticResult
+
+    if devs is None and is_curve(res) or any(v is not None for v in (rate, n, estimator)):
+        res = curve_result(res, rate, n, estimator, data_type)  # allantools' (taus, devs, errs, ns)
 
     units = check_units(units)
     terms = _check_terms(terms)
@@ -435,7 +513,7 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
     if method == "slopes":
         vals = {k: float(v[0]) for k, v in _slopes(taus, d, terms).items()}
         return _make_fit(vals, {k: math.nan for k in TERMS}, units, "slopes", terms, "none")
-    coef, sd = fit_coefficients(taus, d[None, :], None if e is None else e[None, :], terms)
+    coef, sd, corr, signif = fit_coefficients(taus, d[None, :], None if e is None else e[None, :], terms)
     internal = {k: float(v[0]) for k, v in coef.items()}
     sd_int = {k: float(v[0]) for k, v in sd.items()}
-    return _make_fit(internal, sd_int, units, "wnnls", terms, weights)
+    return _make_fit(internal, sd_int, units, "wnnls", terms, weights, corr, signif)

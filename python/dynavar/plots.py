@@ -18,21 +18,36 @@ def _plt():
     return plt
 
 
-def _epoch_axis(r):
-    t = r.epochs
-    if t.max() > 3 * 3600:
-        return t / 3600.0, "time [h]"
-    if t.max() > 3 * 60:
-        return t / 60.0, "time [min]"
-    return t, "time [s]"
+def _margins(fig, left=0.95, right=0.25, bottom=0.6, top=0.45, hspace=None):
+    """Fixed margins in inches (room for tick labels, axis labels and a title). tight_layout
+    would size them from the text, at the price of drawing the figure one more time (a third of
+    a figure's time); the figure tests check that no text leaves the canvas."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, hspace=hspace)
 
 
-def surface3d(r, unit: str, title: str = ""):
+def choose_time_unit(seconds: float) -> tuple:
+    """(seconds per unit, name) for the time axes of a record `seconds` long: "s", "min" beyond
+    3 minutes, "h" beyond 3 hours. A report chooses it once for the record, so that every figure
+    and table of it speaks the same unit."""
+    if seconds > 3 * 3600:
+        return 3600.0, "h"
+    if seconds > 3 * 60:
+        return 60.0, "min"
+    return 1.0, "s"
+
+
+def _epoch_axis(r, unit=None):
+    f, name = unit or choose_time_unit(float(np.max(r.epochs)) if len(r.epochs) else 0.0)
+    return r.epochs / f, f"time [{name}]"
+
+
+def surface3d(r, unit: str, title: str = "", time_unit=None):
     """The dynamic deviation as a surface over time and log tau (the paper's Figs. 4, 9, 10)."""
     plt = _plt()
     fig = plt.figure(figsize=(8, 5.5))
     ax = fig.add_subplot(111, projection="3d")
-    t, tl = _epoch_axis(r)
+    t, tl = _epoch_axis(r, time_unit)
     T, L = np.meshgrid(t, np.log10(r.taus), indexing="ij")
     Z = np.log10(np.where(r.devs > 0, r.devs, np.nan))
     ax.plot_surface(T, L, Z, cmap="viridis", linewidth=0, antialiased=True, rstride=max(1, len(t) // 150), cstride=1)
@@ -40,35 +55,59 @@ def surface3d(r, unit: str, title: str = ""):
     ax.set_ylabel("log10(tau / s)")
     ax.set_zlabel(f"log10(deviation / {unit})")
     ax.set_title(title or f"{r.params.get('method', '').upper()} ({r.estimator})")
-    fig.tight_layout()
+    _margins(fig, left=0.1, right=0.45, bottom=0.15, top=0.35)
     return fig
 
 
-def heatmap(r, unit: str, title: str = ""):
-    """The same surface as a heat map: time on x, tau on a log y axis, colour = log deviation."""
+def heatmap(r, unit: str, title: str = "", reference=None, time_unit=None):
+    """The surface as a heat map: time on x, tau on a log y axis.
+
+    Without `reference` the colour is the deviation itself; with `reference` (a static result of
+    the same estimator at the same taus, e.g. of the whole record) it is the ratio of each
+    window's deviation to it, on a log scale centred at 1, so that a change of the noise stands
+    out instead of the slope of the white noise."""
     plt = _plt()
     from matplotlib.colors import LogNorm
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    t, tl = _epoch_axis(r)
+    t, tl = _epoch_axis(r, time_unit)
     d = np.where(r.devs > 0, r.devs, np.nan)
+    if reference is not None:
+        ref = np.asarray(reference.devs, dtype=float)
+        if ref.shape != r.taus.shape or not np.allclose(reference.taus, r.taus, rtol=1e-9):
+            raise ValueError("reference must hold the surface's taus")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = d / np.where(ref > 0, ref, np.nan)[None, :]
     finite = d[np.isfinite(d)]
-    norm = LogNorm(vmin=finite.min(), vmax=finite.max()) if finite.size else None
-    m = ax.pcolormesh(t, r.taus, d.T, shading="nearest", cmap="viridis", norm=norm)
+    if reference is not None:
+        # symmetric about 1 in log: the 1st and 99th percentiles of the ratio set the range
+        span = float(np.exp(np.nanpercentile(np.abs(np.log(finite)), 99))) if finite.size else 2.0
+        span = max(span, 1.05)
+        norm, cmap, label = LogNorm(vmin=1 / span, vmax=span), "RdBu_r", f"{r.estimator} / whole-record {r.estimator}"
+    else:
+        norm = LogNorm(vmin=finite.min(), vmax=finite.max()) if finite.size else None
+        cmap, label = "viridis", f"{r.estimator} [{unit}]"
+    _margins(fig, left=0.9, right=0.6, bottom=0.6, top=0.4)
+    m = ax.pcolormesh(t, r.taus, d.T, shading="nearest", cmap=cmap, norm=norm)
     ax.set_yscale("log")
     ax.set_xlabel(tl)
     ax.set_ylabel("averaging time tau [s]")
-    fig.colorbar(m, ax=ax, label=f"{r.estimator} [{unit}]")
-    ax.set_title(title or "dynamic deviation")
-    fig.tight_layout()
+    cb = fig.colorbar(m, ax=ax, label=label, fraction=0.05, pad=0.02)
+    if reference is not None:  # ratios as plain numbers (0.5, 1, 2), not powers of ten
+        from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+        cb.ax.yaxis.set_major_locator(FixedLocator(np.geomspace(1 / span, span, 5)))
+        cb.ax.yaxis.set_minor_locator(NullLocator())
+        cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.2g}"))
+    ax.set_title(title or ("dynamic deviation over the whole record's" if reference is not None else "dynamic deviation"))
     return fig
 
 
-def window(r, title: str = ""):
+def window(r, title: str = "", time_unit=None):
     """Kurtosis and window length over time (the paper's Figs. 5, 11)."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    t, tl = _epoch_axis(r)
+    t, tl = _epoch_axis(r, time_unit)
     a1.plot(t, r.kurtosis, lw=1, color="C0")
     thr = r.params.get("threshold")
     if thr is not None:
@@ -80,20 +119,31 @@ def window(r, title: str = ""):
     a2.set_ylabel("window length [s]")
     a2.set_xlabel(tl)
     a1.set_title(title or "window kurtosis and length")
-    fig.tight_layout()
+    _margins(fig, hspace=0.12)
     return fig
 
 
-def coefficients(r, fit, title: str = ""):
+def coefficients(r, fit, title: str = "", time_unit=None):
     """Each fitted IEEE-952 coefficient over time with its one-sigma band (Figs. 12, 13)."""
     plt = _plt()
     terms = fit.terms
     fig, axes = plt.subplots(len(terms), 1, figsize=(8, 1.9 * len(terms) + 0.6), sharex=True, squeeze=False)
-    t, tl = _epoch_axis(r)
+    t, tl = _epoch_axis(r, time_unit)
+    apart = {p: np.asarray(m, dtype=bool) for p, m in getattr(fit, "not_separable", {}).items() if np.any(m)}
     for ax, k in zip(axes[:, 0], terms):
         v = np.asarray(getattr(fit, k), dtype=float)
         s = np.asarray(fit.uncertainty[k], dtype=float)
-        ax.plot(t, v, lw=1, color="C0", label="fit per window")
+        hidden = np.zeros(len(t), dtype=bool)
+        for i, (pair, m) in enumerate(sorted(apart.items())):
+            if k in pair:
+                # the windows where this term trades off against its neighbour: shaded, the
+                # value drawn faintly (it is the pair's sum that is measured there)
+                ax.fill_between(t, 0, 1, where=m, transform=ax.get_xaxis_transform(), color=f"{0.88 - 0.06 * i:.2f}", lw=0,
+                                step="mid", label=f"{pair[0]} and {pair[1]} not separable")
+                hidden |= m
+        if hidden.any():
+            ax.plot(t, v, lw=0.6, color="0.55")
+        ax.plot(t, np.where(hidden, np.nan, v), lw=1, color="C0", label="fit per window")
         ok = np.isfinite(s)
         ax.fill_between(t, np.where(ok, v - s, np.nan), np.where(ok, v + s, np.nan), color="C0", alpha=0.25, lw=0, label="+-1 sigma")
         # robust limits: a few windows with a barely determined term must not flatten the rest
@@ -104,10 +154,12 @@ def coefficients(r, fit, title: str = ""):
             ax.set_ylim(max(lo_b - pad, 0.0 if np.nanmin(v) >= 0 else lo_b - pad), hi_b + pad)
         ax.set_ylabel(f"{k} [{fit.units[k]}]")
         ax.set_title(NAMES[k], fontsize=9, loc="left")
-    axes[0, 0].legend(loc="upper right", fontsize=8)
+    for i, ax in enumerate(axes[:, 0]):
+        if i == 0 or any(c.get_label().endswith("not separable") for c in ax.collections):
+            ax.legend(loc="upper right", fontsize=7)
     axes[-1, 0].set_xlabel(tl)
     fig.suptitle(title or "noise coefficients over time")
-    fig.tight_layout()
+    _margins(fig, left=1.0, top=0.6, hspace=0.35)
     return fig
 
 
@@ -137,7 +189,7 @@ def adev(res, ci, fit, unit: str, title: str = ""):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title or "static Allan deviation")
-    fig.tight_layout()
+    _margins(fig, left=0.85)
     return fig
 
 

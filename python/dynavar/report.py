@@ -51,6 +51,23 @@ def _coef(value, sd, unit) -> str:
     return f"{_fmt(v)}{err} {u}{flag}"
 
 
+def _separability(a) -> str:
+    """One line per pair of neighbouring terms that the data do not tell apart: in the static
+    fit, and in which share of the windows of the dynamic one (shaded in its figure)."""
+    out = []
+    static = [p for p, m in a.fit.not_separable.items() if m and any(getattr(a.fit, k) > 0 for k in p)]
+    for p in static:
+        out.append(f"{p[0]} and {p[1]} are not separable in the static fit: the curve fixes their combination, not each one.")
+    if a.dfit is not None:
+        for p, m in a.dfit.not_separable.items():
+            share = float(np.mean(m))
+            if share > 0:
+                out.append(f"{p[0]} and {p[1]} are not separable in {share:.0%} of the windows (shaded in the coefficient figure): "
+                           f"there one drops as the other rises, so their values per window say nothing one by one; "
+                           f"read them from the static curve or with longer windows.")
+    return "".join(f"<p class='sep'>{html.escape(t)}</p>" for t in out)
+
+
 def _plotly_adev(results) -> str:
     """Every axis' static Allan deviation in one interactive log-log plot, each with its
     confidence band and fitted model; axes in different units get one y axis per unit. Embeds
@@ -83,7 +100,7 @@ def _plotly_adev(results) -> str:
     return pio.to_html(fig, full_html=False, include_plotlyjs=True, div_id="adev-overlay")
 
 
-def _plotly_surface(a, include_js: bool) -> str:
+def _plotly_surface(a, include_js: bool, time_unit=(1.0, "s")) -> str:
     import plotly.graph_objects as go
     import plotly.io as pio
 
@@ -92,20 +109,25 @@ def _plotly_surface(a, include_js: bool) -> str:
     r = a.dynamic
     every = thin_step(len(r.epochs), DRAW_MAX_EPOCHS)  # what is drawn is bounded; the files keep all
     z = np.log10(np.where(r.devs[::every] > 0, r.devs[::every], np.nan))
-    fig = go.Figure(go.Surface(x=np.log10(r.taus), y=r.epochs[::every], z=z, colorscale="Viridis",
+    per, tname = time_unit
+    fig = go.Figure(go.Surface(x=np.log10(r.taus), y=r.epochs[::every] / per, z=z, colorscale="Viridis",
                                colorbar=dict(title=f"log10 dev [{a.units}]")))
     drawn = f", every {every}th of {len(r.epochs)} epochs drawn" if every > 1 else ""
     fig.update_layout(title=f"{a.name}: {r.params['method'].upper()} ({r.estimator}), interactive{drawn}",
-                      scene=dict(xaxis_title="log10(tau / s)", yaxis_title="time [s]", zaxis_title=f"log10(dev / {a.units})"),
+                      scene=dict(xaxis_title="log10(tau / s)", yaxis_title=f"time [{tname}]", zaxis_title=f"log10(dev / {a.units})"),
                       height=600, margin=dict(l=0, r=0, t=40, b=0))
     return pio.to_html(fig, full_html=False, include_plotlyjs=include_js, div_id=f"surface-{abs(hash(a.name))}")
 
 
 def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
+    from .plots import choose_time_unit
+
+    tu = choose_time_unit(record.n / rate)  # the unit of every time axis (the figures use the same)
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>dynavar report: {html.escape(pathlib.Path(record.source).name)}</title>",
              f"<style>{CSS}</style></head><body>",
              f"<h1>dynavar report: {html.escape(pathlib.Path(record.source).name)}</h1>",
-             f"<p>{record.n} samples per axis at {rate:.6g} Hz ({record.n / rate:.6g} s), axes: "
+             f"<p>{record.n} samples per axis at {rate:.6g} Hz ({record.n / rate / tu[0]:.6g} {tu[1]}; times of the "
+             f"figures in {tu[1]}, averaging times tau in s), axes: "
              f"{', '.join(html.escape(a.name) for a in results)}. Method: <b>{html.escape(opts.method)}</b>. "
              f"dynavar {html.escape(__version__)}, {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}.</p>"]
     sampling = sampling or getattr(record, "sampling", None) or {}
@@ -139,6 +161,7 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
     for a in results:
         parts.append(f"<h2>Axis {html.escape(a.name)}</h2>")
         parts.append(f"<div class='verdict'>{html.escape(a.verdict)}</div>")
+        parts.append(_separability(a))
         if getattr(a, "readoffs", None):
             rows = "".join(f"<tr><td class='l'>{html.escape(r['name'])}</td><td>{_fmt(r['value'])}</td><td class='l'>{html.escape(r['unit'])}</td>"
                            f"<td class='l'>{html.escape(r['how'])}</td></tr>" for r in a.readoffs)
@@ -147,7 +170,7 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
                          "<p>B is the floor divided by 0.664: the flat bottom of the Allan deviation lies at 0.664 B, so a "
                          "datasheet that quotes the floor itself gives a value 0.664 times this B.</p>")
         if a.dynamic is not None:
-            parts.append(_plotly_surface(a, include_js))
+            parts.append(_plotly_surface(a, include_js, tu))
             include_js = False
         for f in figures.get(a.name, []):
             parts.append(_img(fig_dir / f))

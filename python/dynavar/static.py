@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._input import as_data, as_data_type, as_rate, as_taus, check_progress
+from ._input import as_count, as_data, as_data_type, as_rate, as_taus, check_progress
 from .errors import InvalidArgumentError, TooShortError
 
 ESTIMATORS = ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev")
@@ -232,3 +232,69 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
         res.alpha = alpha
         res.bias_corrected = True
     return res
+
+
+def from_allantools(result, *, rate, n, estimator, data_type="freq") -> StaticResult:
+    """A deviation curve computed elsewhere (allantools, Stable32) as a :class:`StaticResult`,
+    so that :func:`dynavar.confidence` and :func:`dynavar.fit_noise` can take it.
+
+    Nothing that decides the intervals is assumed: which estimator made the curve, the sampling
+    rate and the record length all change the degrees of freedom, so all three are required.
+    The result carries no data, so its noise classes come from the curve's slopes
+    (:func:`dynavar.confidence.alpha_from_slopes`) unless ``alpha=`` is given to the call.
+
+    Parameters
+    ----------
+    result : tuple
+        ``(taus, devs, errs, ns)`` as allantools returns it, or ``(taus, devs)``; taus in
+        seconds.
+    rate : float
+        Sampling rate in Hz of the data the curve was computed from (allantools' ``rate``).
+    n : int
+        Number of samples of that record (``len(data)`` passed to allantools).
+    estimator : {"adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev"}
+        The allantools function that made the curve.
+    data_type : {"freq", "phase"}, default "freq"
+        As given to allantools.
+
+    Returns
+    -------
+    StaticResult
+        With the factors ``m = tau * rate`` and ``ns`` (given, or the term counts the
+        estimator has at each m on n samples).
+    """
+    if estimator not in _LONG_NAMES:
+        raise InvalidArgumentError(f"estimator={estimator!r} is not one of {', '.join(_LONG_NAMES)}")
+    dt = as_data_type(data_type)
+    r = as_rate(rate)
+    n = as_count("n", n, 2, what="samples")
+    if isinstance(result, StaticResult) or not isinstance(result, (tuple, list)) or len(result) not in (2, 4):
+        raise InvalidArgumentError(f"result must be allantools' (taus, devs, errs, ns) or (taus, devs), got {type(result).__name__}")
+    try:
+        taus = np.asarray(result[0], dtype=float)
+        devs = np.asarray(result[1], dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError("result must hold numbers: (taus, devs, errs, ns)") from None
+    if taus.ndim != 1 or taus.shape != devs.shape or taus.size == 0:
+        raise InvalidArgumentError(f"taus and devs must be 1-D of one length, got shapes {taus.shape} and {devs.shape}")
+    if not np.all(np.isfinite(taus) & (taus > 0)):
+        raise InvalidArgumentError("taus must be finite and > 0 (seconds)")
+    m = np.round(taus * r)
+    off = np.abs(taus * r - m) > 1e-6 * np.maximum(m, 1)
+    if off.any() or (m < 1).any():
+        i = int(np.flatnonzero(off | (m < 1))[0])
+        raise InvalidArgumentError(f"taus[{i}]={taus[i]:g} s is not a multiple of 1/rate = {1 / r:g} s: is rate={rate!r} the rate of the data?")
+    m = m.astype(np.int64)
+    n_phase = n + 1 if dt == "freq" else n
+    counts = np.array([int(_core.terms(estimator, n_phase, int(k))) for k in m], dtype=np.int64)
+    if (counts < 1).any():
+        i = int(np.flatnonzero(counts < 1)[0])
+        raise InvalidArgumentError(f"taus[{i}]={taus[i]:g} s (m={m[i]}) has no {estimator} term on n={n} samples: is n the record's length?")
+    if len(result) == 4 and result[3] is not None:
+        ns = np.asarray(result[3]).astype(np.int64)
+        if ns.shape != taus.shape:
+            raise InvalidArgumentError(f"ns must have one count per tau ({taus.size}), got shape {ns.shape}")
+    else:
+        ns = counts
+    errs = devs / np.sqrt(np.maximum(ns, 1))
+    return StaticResult(taus=taus, devs=devs, errs=errs, ns=ns, m=m, estimator=estimator, rate=r, data_type=dt, n_samples=n)

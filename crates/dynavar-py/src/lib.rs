@@ -333,6 +333,12 @@ fn max_m(py: Python<'_>, estimator: &str, n_points: usize) -> PyResult<usize> {
     run(py, || Ok(Estimator::parse(estimator)?.max_m(n_points)))
 }
 
+/// terms(estimator, n_points, m) -> int: the number of terms the estimator averages at factor m
+#[pyfunction]
+fn terms(py: Python<'_>, estimator: &str, n_points: usize, m: usize) -> PyResult<usize> {
+    run(py, || Ok(Estimator::parse(estimator)?.terms(n_points, m)))
+}
+
 fn windows_of(start: &[i64], length: &[i64]) -> Result<Vec<Window>, CoreError> {
     if start.len() != length.len() {
         return Err(CoreError::InvalidArgument { name: "length", value: length.len().to_string(), reason: format!("must have as many entries as start ({})", start.len()) });
@@ -435,6 +441,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(auto_threshold, m)?)?;
     m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(max_m, m)?)?;
+    m.add_function(wrap_pyfunction!(terms, m)?)?;
     m.add_function(wrap_pyfunction!(dynamic_eval, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(set_memory_limit, m)?)?;

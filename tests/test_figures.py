@@ -1,0 +1,98 @@
+"""The figures: every text inside the canvas (the margins are fixed, not fitted), the normalised
+view is the ratio it says it is, one time unit per report, separability drawn where flagged."""
+
+import json
+
+import numpy as np
+import pytest
+
+import dynavar
+from dynavar import plots, simulate
+from dynavar.analysis import analyze
+from dynavar.cli import main
+
+
+@pytest.fixture(scope="module")
+def run():
+    # a FOG start-up record (0.3 s sampling, about 50 minutes): a real transient, time in minutes
+    y = simulate.fog_startup(seed=3).data
+    return analyze({"w_dph": y}, rate=1 / 0.3)
+
+
+def _figures(a):
+    r, ax = a.dynamic, a
+    return {
+        "adev": plots.adev(ax.static, ax.ci, ax.fit, ax.units, "w_dph: static oadev with a long title to test the margins"),
+        "surface": plots.surface3d(r, ax.units),
+        "heatmap": plots.heatmap(r, ax.units),
+        "normalised": plots.heatmap(r, ax.units, reference=ax.whole),
+        "window": plots.window(r),
+        "coefficients": plots.coefficients(r, ax.dfit),
+    }
+
+
+def test_no_text_leaves_the_canvas(run):
+    # every axes with its drawn tick labels, axis labels and title (tight bounding box), the
+    # colour bars and the figure's own titles lie inside the canvas
+    for name, fig in _figures(run.axes[0]).items():
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        box = fig.bbox
+        extents = [(f"axes {i}", ax.get_tightbbox(renderer)) for i, ax in enumerate(fig.axes)]
+        extents += [(t.get_text(), t.get_window_extent(renderer)) for t in fig.texts if t.get_text().strip()]
+        for what, e in extents:
+            assert e.x0 >= box.x0 - 1 and e.y0 >= box.y0 - 1 and e.x1 <= box.x1 + 1 and e.y1 <= box.y1 + 1, (name, what, e, box)
+        plots._plt().close(fig)
+
+
+def test_normalised_view_is_the_ratio_to_the_whole_record(run):
+    a = run.axes[0]
+    r = a.dynamic
+    # the reference is the whole record's deviation by the same estimator at the same taus
+    whole = getattr(dynavar, r.estimator)(a.data, rate=r.rate, taus=list(r.taus))
+    np.testing.assert_allclose(a.whole.devs, whole.devs, rtol=1e-12)
+    fig = plots.heatmap(r, a.units, reference=a.whole)
+    mesh = fig.axes[0].collections[0]
+    drawn = np.asarray(mesh.get_array()).reshape(len(r.taus), len(r.epochs))
+    np.testing.assert_allclose(drawn, (r.devs / whole.devs[None, :]).T, rtol=1e-12)
+    # centred at one on a log scale
+    norm = mesh.norm
+    assert norm.vmin == pytest.approx(1 / norm.vmax)
+    plots._plt().close(fig)
+    with pytest.raises(ValueError, match="taus"):
+        plots.heatmap(r, a.units, reference=a.static)  # other taus: refused, not misdrawn
+
+
+def test_one_time_unit_throughout_the_report(tmp_path):
+    y = simulate.fog_startup(seed=4).data  # ~50 min: minutes everywhere
+    np.save(tmp_path / "fog.npy", y)
+    assert main(["analyze", str(tmp_path / "fog.npy"), "--rate", str(1 / 0.3), "--units", "deg/h", "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    html = (tmp_path / "o" / "report.html").read_text()
+    assert "time [min]" in html and "time [s]" not in html  # the interactive surface
+    assert "figures in min" in html
+    assert plots.choose_time_unit(100.0) == (1.0, "s") and plots.choose_time_unit(3 * 3600 + 1) == (3600.0, "h")
+    r = dynavar.kdtvar(y, rate=1 / 0.3, min_window=200, max_window=2000)
+    for fig in (plots.window(r, time_unit=(60.0, "min")), plots.coefficients(r, r.fit_noise(units="deg/h"), time_unit=(60.0, "min"))):
+        assert fig.axes[-1].get_xlabel() == "time [min]"
+        plots._plt().close(fig)
+
+
+def test_pairs_that_are_not_separable_are_shaded_and_listed(run, tmp_path):
+    a = run.axes[0]
+    m = np.asarray(a.dfit.not_separable["BK"])
+    fig = plots.coefficients(a.dynamic, a.dfit)
+    labels = [c.get_label() for ax in fig.axes for c in ax.collections]
+    assert ("B and K not separable" in labels) == bool(m.any())
+    # the line of a term is drawn (in colour) only where it is separable
+    bax = fig.axes["QNBKR".index("B") - (0 if "Q" in a.dfit.terms else 1)]
+    line = [ln for ln in bax.lines if ln.get_label() == "fit per window"][0]
+    assert np.array_equal(np.isnan(line.get_ydata()), m | ~np.isfinite(np.asarray(a.dfit.B)))
+    plots._plt().close(fig)
+    out = run.report(tmp_path / "rep")
+    s = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert s["axes"]["w_dph"]["dynamic"]["not_separable"]["BK"] == pytest.approx(m.mean())
+    rows = (tmp_path / "rep" / "coefficients.csv").read_text().splitlines()
+    col = rows[0].split(",").index("not_separable")
+    flagged = [r.split(",")[col] == "BK" for r in rows[1:]]
+    assert flagged == m.tolist()
+    assert out is not None
