@@ -524,3 +524,25 @@ def test_column_types_that_change_after_the_first_megabyte(tmp_path):
     want = vals.copy()
     want[180_000] = np.nan
     np.testing.assert_array_equal(rec.columns["v"], want)
+
+
+def test_parquet_read_by_row_groups_equals_the_whole_table(tmp_path):
+    # several row groups; an integer column that meets its first null in a later group (read
+    # as float, as the whole table would be), a text column, timestamps
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from dynavar import io
+
+    n = 10_000
+    k = np.arange(n)
+    counts = pa.array([int(v) if v < 7000 or v % 3 else None for v in k], type=pa.int64())
+    t = pa.table({"time": pa.array((k * 10_000_000).astype("datetime64[ns]")), "gx_dps": np.sin(k / 5.0),
+                  "count": counts, "label": pa.array(["a" if v % 2 else "b" for v in k])})
+    pq.write_table(t, tmp_path / "r.parquet", row_group_size=1500)
+    assert pq.ParquetFile(tmp_path / "r.parquet").metadata.num_row_groups == 7
+    rec = io.read(tmp_path / "r.parquet")
+    np.testing.assert_array_equal(rec.columns["gx_dps"], np.sin(k / 5.0))
+    want = np.array([float(v) if v < 7000 or v % 3 else np.nan for v in k])
+    np.testing.assert_array_equal(rec.columns["count"], want)
+    assert rec.rate == pytest.approx(100.0) and "label" in rec.text_columns

@@ -599,8 +599,8 @@ def analyze(source, rate=None, units=None, *, columns=None, data_type=None, meth
     check_options(opts, rec.n)
     skipped, live = [], []
     for name, y in cols.items():
-        finite = y[np.isfinite(y)]
-        (skipped if finite.size < 32 or np.ptp(finite) == 0 else live).append(name)
+        count, lo, hi = _finite_range(y)
+        (skipped if count < 32 or hi == lo else live).append(name)
     if not live:
         raise InputError(f"{source_name}: every column is constant or has fewer than 32 finite samples ({', '.join(skipped)})")
     axes = resolve_axes(rec, live, units, data_type)  # every unit known before any work
@@ -619,6 +619,20 @@ def analyze(source, rate=None, units=None, *, columns=None, data_type=None, meth
     if not isinstance(progress, RunProgress):
         run.close()
     return Analysis(results, rec, rate, sampling, opts, skipped)
+
+
+def _finite_range(y, block: int = 1 << 20):
+    """(number of finite values, their minimum, their maximum), block by block (no copy of the
+    record: it may be a memory-mapped file)."""
+    count, lo, hi = 0, np.inf, -np.inf
+    for s in range(0, len(y), block):
+        b = y[s:s + block]
+        ok = np.isfinite(b)
+        k = int(np.count_nonzero(ok))
+        if k:
+            v = b if k == len(b) else b[ok]
+            count, lo, hi = count + k, min(lo, float(v.min())), max(hi, float(v.max()))
+    return count, lo, hi
 
 
 class RunProgress:

@@ -286,8 +286,8 @@ def _assemble(path, arrays: dict, *, fmt: str, time_column=None, time_unit=None,
             text_cols.append(n)
             continue
         cols[n] = np.ascontiguousarray(a, dtype=np.float64)
-        if np.isinf(cols[n]).any():
-            i = int(np.flatnonzero(np.isinf(cols[n]))[0])
+        i = first_inf(cols[n])
+        if i is not None:
             line, col = locate(i, n) if locate else (None, None)
             _fail(path, f"infinite value in column {n!r}" + ("" if line else f" at row {i + 1}"), line=line, col=col)
     for n in [k for k in names if k in ROS_TIME_NAMES_EXTRA and k in cols]:
@@ -651,6 +651,28 @@ def _arrow_arrays(table, text_cells=None) -> dict:
     return arrays
 
 
+def _fill_arrays(tables, n: int) -> dict:
+    """The numpy arrays of :func:`_arrow_arrays` for a table that arrives in pieces (`tables`,
+    together `n` rows), each piece copied into arrays of length n made at the first piece. A
+    column whose type widens in a later piece (an integer column meeting its first null) is
+    converted once, as the whole table would have been."""
+    out, pos = {}, 0
+    for t in tables:
+        k = t.num_rows
+        for name, v in _arrow_arrays(t).items():
+            dst = out.get(name)
+            if dst is None:
+                dst = out[name] = np.empty(n, dtype=v.dtype)
+            elif dst.dtype != v.dtype:
+                wide = np.result_type(dst.dtype, v.dtype) if dst.dtype.kind in "iuf" and v.dtype.kind in "iuf" else object
+                dst = out[name] = dst.astype(wide)
+            dst[pos:pos + k] = v
+        pos += k
+    if pos != n:
+        raise FileFormatError(f"holds {pos} rows where its footer says {n}")
+    return out
+
+
 def _from_buffers(col, typ, dtype, via=None, fill=None) -> np.ndarray:
     """A fixed-width Arrow column (chunked) as one numpy array of `dtype`: each chunk cast to
     Arrow type `typ` (then to `via`, an integer type, where `typ` is a time), nulls set to `fill`,
@@ -693,10 +715,15 @@ def _numbers(vals, decimal: str) -> np.ndarray:
 
 
 def read_npy(path) -> Record:
-    """A 1-D (one axis) or 2-D (samples x axes) ``.npy`` array of numbers; no time, no units."""
+    """A 1-D (one axis) or 2-D (samples x axes) ``.npy`` array of numbers; no time, no units.
+
+    The file is memory-mapped, not read: a 1-D float64 array is analysed in place (the samples
+    are pages of the file, loaded as the estimators reach them), and each column of a 2-D array
+    or of another number type is one float64 copy, so no more than one copy of the data is
+    ever made."""
     path = pathlib.Path(path)
     try:
-        arr = np.load(path, allow_pickle=False)
+        arr = np.load(path, allow_pickle=False, mmap_mode="r")
     except Exception as exc:  # a damaged header raises SyntaxError, TokenError, ... from numpy's parser
         _fail(path, f"is not a readable .npy array ({type(exc).__name__}: {exc})")
     if arr.dtype.kind not in "fiu":
@@ -707,12 +734,24 @@ def read_npy(path) -> Record:
         _fail(path, f"must be 1-D (one axis) or 2-D (samples x axes), got shape {arr.shape}")
     if arr.size == 0:
         _fail(path, f"holds no samples (shape {arr.shape})")
-    arr = arr.astype(float)
-    if np.isinf(arr).any():
-        i, j = np.argwhere(np.isinf(arr))[0]
-        _fail(path, f"infinite value at sample {i}, axis {j}")
-    cols = {f"col{j + 1}": np.ascontiguousarray(arr[:, j]) for j in range(arr.shape[1])}
+    cols = {}
+    for j in range(arr.shape[1]):
+        col = np.ascontiguousarray(arr[:, j], dtype=np.float64)  # a view where it already is one
+        i = first_inf(col)
+        if i is not None:
+            _fail(path, f"infinite value at sample {i}, axis {j}")
+        cols[f"col{j + 1}"] = col
     return Record(cols, None, str(path), default_columns=list(cols), format="npy")
+
+
+def first_inf(a, block: int = 1 << 20):
+    """Index of the first infinite value of a 1-D array, or None; looked for block by block, so
+    that no mask the size of the record is made."""
+    for s in range(0, len(a), block):
+        hit = np.isinf(a[s:s + block])
+        if hit.any():
+            return s + int(np.argmax(hit))
+    return None
 
 
 def read_parquet(path, time_column=None, time_unit=None, ignore_time=False) -> Record:
@@ -722,13 +761,24 @@ def read_parquet(path, time_column=None, time_unit=None, ignore_time=False) -> R
         import pyarrow.parquet as pq
     except ImportError:
         _fail(path, "reading Parquet needs pyarrow: pip install pyarrow")
+    import pyarrow as pa
+
     try:
-        table = pq.read_table(path)
+        pf = pq.ParquetFile(path)
+        names = pf.schema_arrow.names
+        n = pf.metadata.num_rows
+        if n == 0:
+            _fail(path, f"holds no rows (columns {names})")
+        # row group by row group into arrays of the record's length: one row group of Arrow data
+        # at a time beside the numpy arrays, so the record is held once, not twice (a file
+        # written as one row group is held twice while it is read); pyarrow's iter_batches
+        # would keep every batch's buffers until the end
+        arrays = _fill_arrays((pf.read_row_group(i) for i in range(pf.metadata.num_row_groups)), n)
+        pa.default_memory_pool().release_unused()
+    except FileFormatError:
+        raise
     except Exception as exc:  # pyarrow raises several types
         _fail(path, f"is not a readable Parquet file ({exc})")
-    if table.num_rows == 0:
-        _fail(path, f"holds no rows (columns {table.column_names})")
-    arrays = _arrow_arrays(table)
     if time_column is None:
         times = [n for n, v in arrays.items() if v.dtype.kind == "M"]
         if times and not any(is_time_name(n) for n in arrays):

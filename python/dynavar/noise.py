@@ -108,14 +108,19 @@ def _irls(A, y, valid, r2, eps, passes):
     return c, act, inv, chi2, w
 
 
+EPS_STEPS = 9  # bisection steps for eps over 4.5 decades: 2 % in eps, far below what moves a fit
+
+
 def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: float = 4.0):
     """Batched weighted NNLS: avar (E, T), edf (E, T) or None -> (c (E, p), sd_c (E, p), active).
 
     When a curve's reduced chi-square exceeds `misfit` (the data have structure the five-term
     model lacks, as real sensors do), a relative model error ``eps`` is added in quadrature to
     every tau's statistical error, ``sigma = AVAR sqrt(2/edf + eps^2)``, with eps chosen (per curve)
-    so that the reduced chi-square is 1. Without it the most precise short taus would dictate the
-    whole curve. Where the model fits, eps stays 0 and the weights are the EDF ones.
+    so that the reduced chi-square is 1 (found by bisection of log10 eps in 1e-4..3, to
+    :data:`EPS_STEPS` halvings; the upper end is kept, so the reduced chi-square is at most 1).
+    Without it the most precise short taus would dictate the whole curve. Where the model fits,
+    eps stays 0 and the weights are the EDF ones.
     """
     A = design(taus, terms)
     avar = np.atleast_2d(np.asarray(avar, dtype=float))
@@ -139,7 +144,7 @@ def fit_curves(taus, avar, edf, terms: str = TERMS, passes: int = 3, misfit: flo
         nb = bad.sum()
         lo = np.full(nb, -4.0)  # log10 eps bounds
         hi = np.full(nb, 0.5)
-        for _ in range(14):
+        for _ in range(EPS_STEPS):
             mid = 0.5 * (lo + hi)
             _, act_t, _, chi_t, _ = _irls(A, yb, vb, rb, 10.0**mid, passes)
             dof_t = np.maximum(1, vb.sum(axis=1) - act_t.sum(axis=1))

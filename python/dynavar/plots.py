@@ -194,5 +194,7 @@ def adev(res, ci, fit, unit: str, title: str = ""):
 
 
 def save(fig, path, dpi=150):
-    fig.savefig(path, dpi=dpi)
+    """Write `fig` as PNG and close it. zlib level 3 instead of the default 6: a third of the
+    time of writing a figure, for files about a quarter larger."""
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})
     _plt().close(fig)

@@ -6,9 +6,9 @@
 //! into the interpreter.
 
 use dynavar_core::dynamic::{evaluate_data, evaluate_direct, DynamicOutput};
-use dynavar_core::noise_id::identify_ctl;
+use dynavar_core::noise_id::identify_data;
 use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed_windows, kurtosis_input, window_kurtosis, Adaptive, Schedule, Window};
-use dynavar_core::{Control, CoreError, DataType, Estimator, Prepared, Series, TauSpec};
+use dynavar_core::{Control, CoreError, DataType, Estimator, TauSpec};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
@@ -207,20 +207,15 @@ fn noise_id<'py>(
         let tau0 = dynavar_core::series::check_rate(rate)?;
         let scan = dynavar_core::series::scan_mean(x)?;
         // the classes are blind to the scale; the sums of squares behind them are not
-        let (x, e) = dynavar_core::series::normalised(x, scan);
-        let scan = if e == 0 { scan } else { dynavar_core::series::scan_mean(&x)? };
-        let series = Series::from_scan(&x, tau0, dt, scan);
+        let (x, _) = dynavar_core::series::normalised(x, scan);
+        let points = if dt == DataType::Rate { x.len() + 1 } else { x.len() };
         for &m in &ms {
-            if m == 0 || m >= series.len() {
-                return Err(CoreError::InvalidArgument {
-                    name: "m",
-                    value: m.to_string(),
-                    reason: format!("must be in 1..{}", series.len()),
-                });
+            if m == 0 || m >= points {
+                return Err(CoreError::InvalidArgument { name: "m", value: m.to_string(), reason: format!("must be in 1..{points}") });
             }
         }
-        let prep = Prepared::new(&series, false); // prefix sums made by identify only if needed
-        identify_ctl(&prep, &ms, dmax, ctl)
+        let _ = tau0;
+        identify_data(&x, rate, dt, &ms, dmax, ctl)
     })?;
     let alpha: Vec<i64> = ids.iter().map(|i| i.alpha as i64).collect();
     let est: Vec<f64> = ids.iter().map(|i| i.alpha_est).collect();
