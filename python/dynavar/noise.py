@@ -51,7 +51,14 @@ def _check_terms(terms) -> str:
 
 def _nnls_batch(A, y, w):
     """min ||w (A c - y)|| with c >= 0, for a batch: A (T, p), y (E, T), w (E, T) -> c (E, p),
-    active mask (E, p), inverse normal matrices (E, p, p) on the active set (zeros elsewhere)."""
+    active mask (E, p), inverse normal matrices (E, p, p) on the active set (zeros elsewhere).
+
+    Every subset of the terms is solved by unconstrained least squares, from the largest
+    subset down, and each curve keeps the feasible (all >= 0) solution of least residual. A
+    curve is settled as soon as a feasible solution also meets the optimality (Karush-Kuhn-
+    Tucker) condition of the convex problem, a gradient >= 0 along every left-out term: no
+    other subset can do better, so the smaller subsets are solved only for the curves still
+    open (on a real record most are settled by the first three or four subsets)."""
     E, T = y.shape
     p = A.shape[1]
     # scale columns for conditioning
@@ -63,13 +70,19 @@ def _nnls_batch(A, y, w):
     best_act = np.zeros((E, p), dtype=bool)
     Aw = w[:, :, None] * As[None, :, :]  # (E, T, p)
     yw = w * y
-    for k in range(1, p + 1):
+    open_ = np.ones(E, dtype=bool)
+    for k in range(p, 0, -1):
         for sub in itertools.combinations(range(p), k):
+            rows = np.flatnonzero(open_)
+            if rows.size == 0:
+                break
             idx = list(sub)
-            M = Aw[:, :, idx]  # (E, T, k)
+            Awr = Aw[rows]
+            ywr = yw[rows]
+            M = Awr[:, :, idx]  # (R, T, k)
             Mt = M.transpose(0, 2, 1)
             G = Mt @ M
-            h = (Mt @ yw[:, :, None])[:, :, 0]
+            h = (Mt @ ywr[:, :, None])[:, :, 0]
             # one symmetric eigendecomposition gives both the 2-norm condition number
             # (lam_max / lam_min of the positive semi-definite G) and the inverse
             lam, V = np.linalg.eigh(G)
@@ -77,19 +90,31 @@ def _nnls_batch(A, y, w):
             inv = (V / np.where(ok[:, None], lam, 1.0)[:, None, :]) @ V.transpose(0, 2, 1)
             c = (inv @ h[:, :, None])[:, :, 0]
             feas = ok & np.all(c >= 0, axis=1)
-            r = np.sum(((M @ c[:, :, None])[:, :, 0] - yw) ** 2, axis=1)
-            better = feas & (r < best_r)
+            resid = (M @ c[:, :, None])[:, :, 0] - ywr
+            r = np.sum(resid**2, axis=1)
+            better = feas & (r < best_r[rows])
             if better.any():
-                best_r[better] = r[better]
-                cc = np.zeros((better.sum(), p))
+                at = rows[better]
+                nb = at.size
+                best_r[at] = r[better]
+                cc = np.zeros((nb, p))
                 cc[:, idx] = c[better]
-                best_c[better] = cc
-                ii = np.zeros((better.sum(), p, p))
-                ii[np.ix_(np.arange(better.sum()), idx, idx)] = inv[better]
-                best_inv[better] = ii
-                aa = np.zeros((better.sum(), p), dtype=bool)
+                best_c[at] = cc
+                ii = np.zeros((nb, p, p))
+                ii[np.ix_(np.arange(nb), idx, idx)] = inv[better]
+                best_inv[at] = ii
+                aa = np.zeros((nb, p), dtype=bool)
                 aa[:, idx] = True
-                best_act[better] = aa
+                best_act[at] = aa
+            left = [j for j in range(p) if j not in sub]
+            if left:
+                Mo = Awr[:, :, left]
+                g = np.einsum("etj,et->ej", Mo, resid)
+                tol = 1e-10 * np.sqrt(np.sum(Mo**2, axis=1) * r[:, None])
+                settled = better & np.all(g >= -tol, axis=1)
+            else:
+                settled = better
+            open_[rows[settled]] = False
     # undo the column scaling
     c = best_c / scale
     inv = best_inv / np.outer(scale, scale)[None]
