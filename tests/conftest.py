@@ -1,3 +1,28 @@
+"""Shared test data and where a new test goes.
+
+| module | what it checks |
+|---|---|
+| test_reference_nist_stable32.py | reference suite: NIST SP 1065 and Stable32 published values |
+| test_reference_allantools.py | reference suite: every estimator against allantools on random data |
+| test_gaps.py, test_exactness.py | missing samples (brute force), exactness under bias and drift |
+| test_properties.py | property-based (hypothesis) checks of the estimators |
+| test_confidence.py | EDF, intervals, noise classes, allantools curves |
+| test_noise.py | the IEEE-952 fit, read-offs, separability, Kalibr |
+| test_simulate.py | simulation against closed forms |
+| test_dynamic.py | DAVAR, K-DTVAR: every window against the static estimator |
+| test_paper.py | the paper's scenarios and claims |
+| test_io.py | each reader end to end through `dynavar analyze` |
+| test_imu_inputs.py | clocks, units, layouts (EuRoC, rostopic, bags), datasheet read-offs |
+| test_fuzz_readers.py | fuzzed files: samples or one FileFormatError |
+| test_cli.py | the command line: outputs, progress, Ctrl-C, demo and simulate |
+| test_output_dir.py | the output directory committed as a whole, name collisions |
+| test_figures.py, test_report_browser.py | figures (text inside the canvas, normalised view), the report in Chromium |
+| test_robustness.py, test_errors.py | bad input, memory limits, extreme ranges, interruption |
+
+Helpers: ``cliutil.py`` (a simulated gyro, a command-line run, output checks) and ``bagutil.py``
+(ROS bags). Mark a test ``slow`` when it takes more than a few seconds of the default run.
+"""
+
 import pathlib
 
 import numpy as np

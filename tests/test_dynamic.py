@@ -190,17 +190,23 @@ def test_bad_arguments(kwargs, pattern):
 
 
 def test_to_frame_and_xarray():
-    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pandas")
     y = np.random.default_rng(1).standard_normal(2000)
     r = dynavar.davar(y, window=500, hop=100)
     f = r.to_frame()
     assert list(f.columns) == ["epoch", "tau", "dev", "n"]
     assert len(f) == r.devs.size
+    # long format, epoch-major: every (epoch, tau) pair once, with its value and count
     np.testing.assert_array_equal(f["dev"].to_numpy().reshape(r.devs.shape), r.devs)
-    xr = pytest.importorskip("xarray")
+    np.testing.assert_array_equal(f["epoch"].to_numpy().reshape(r.devs.shape)[:, 0], r.epochs)
+    np.testing.assert_array_equal(f["tau"].to_numpy().reshape(r.devs.shape)[0], r.taus)
+    np.testing.assert_array_equal(f["n"].to_numpy().reshape(r.devs.shape), r.ns)
+    pytest.importorskip("xarray")
     ds = r.to_xarray()
     assert ds["dev"].dims == ("epoch", "tau") and ds["tau"].attrs["units"] == "s"
-    assert isinstance(pd.DataFrame, type) and xr is not None
+    np.testing.assert_array_equal(ds["dev"].values, r.devs)
+    np.testing.assert_array_equal(ds["epoch"].values, r.epochs)
+    np.testing.assert_array_equal(ds["tau"].values, r.taus)
 
 
 def test_davar_kurtosis_is_computed_when_first_read():

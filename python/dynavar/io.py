@@ -476,6 +476,8 @@ def read_text(path, time_column=None, time_unit=None, ignore_time=False) -> Reco
                     return j + 1, (names.index(name) + 1 if names and name in names else None)
         return None, None
 
+    if names and len(set(names)) != len(names):
+        _fail(path, f"header repeats a column name: {names}", line=header_line)
     if delim is None:
         arrays, names = _read_whitespace(path, lines(), start, names)
     else:
@@ -634,8 +636,8 @@ def _arrow_arrays(table, text_cells=None) -> dict:
     import pyarrow as pa
 
     arrays = {}
-    for name in table.column_names:
-        col = table.column(name)
+    for i, name in enumerate(table.column_names):
+        col = table.column(i)
         typ = col.type
         if pa.types.is_timestamp(typ) or pa.types.is_date(typ):
             arrays[name] = _from_buffers(col, pa.timestamp("ns"), np.int64, pa.int64(), np.iinfo(np.int64).min).view("datetime64[ns]")
