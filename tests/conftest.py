@@ -18,6 +18,7 @@
 | test_output_dir.py | the output directory committed as a whole, name collisions |
 | test_figures.py, test_report_browser.py | figures (text inside the canvas, normalised view), the report in Chromium |
 | test_robustness.py, test_errors.py | bad input, memory limits, extreme ranges, interruption |
+| test_typing.py | the stub of the compiled core against what it exports |
 
 Helpers: ``cliutil.py`` (a simulated gyro, a command-line run, output checks) and ``bagutil.py``
 (ROS bags). Mark a test ``slow`` when it takes more than a few seconds of the default run.

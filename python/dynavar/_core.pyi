@@ -1,0 +1,85 @@
+"""Type stubs of ``dynavar._core``, the compiled core (crates/dynavar-py).
+
+The binding converts, releases the interpreter and calls the core once; the user-facing
+functions in :mod:`dynavar` validate the arguments first. Arrays are 1-D numpy arrays; ``data``
+is float64 and C-contiguous. Errors are the classes below (all but InternalError are
+ValueErrors).
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+U64 = npt.NDArray[np.uint64]
+Progress = Callable[[int, int], object] | None
+
+class DynavarError(ValueError): ...
+class InvalidArgumentError(DynavarError): ...
+class NonFiniteError(DynavarError): ...
+class TooShortError(DynavarError): ...
+class NoFiniteDataError(DynavarError): ...
+class TooLargeError(DynavarError): ...
+class InternalError(RuntimeError): ...
+
+def static_dev(
+    data: F64,
+    rate: float,
+    data_type: str,
+    estimator: str,
+    taus_kind: str | None = None,
+    taus_seconds: list[float] | None = None,
+    progress: Progress = None,
+) -> tuple[U64, F64, F64, U64, U64]:
+    """(m, taus, devs, ns, dropped m) of a static estimator."""
+
+def set_memory_limit(bytes: int) -> None:
+    """The largest single allocation the core makes on a caller's behalf."""
+
+def memory_limit() -> int: ...
+def noise_id(data: F64, rate: float, data_type: str, ms: list[int], dmax: int) -> tuple[I64, F64, list[str]]:
+    """(alpha, alpha_est, method) at each factor of ms."""
+
+def fixed_windows_of(n: int, window: int, hop: int) -> tuple[I64, I64]:
+    """(start, length) of DAVAR's windows over n samples."""
+
+def window_kurtosis_of(data: F64, data_type: str, start: I64, length: I64) -> F64: ...
+def schedule_adaptive(
+    data: F64,
+    data_type: str,
+    min_window: int,
+    max_window: int,
+    window_step: float,
+    threshold: float,
+    initial_window: int,
+    hop: int,
+) -> tuple[I64, I64, F64]:
+    """(start, length, kurtosis) of the K-DTVAR windows."""
+
+def auto_threshold(data: F64, data_type: str, max_window: int, span: tuple[int, int] | None = None) -> float: ...
+def tau_factors(rate: float, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None) -> U64: ...
+def max_m(estimator: str, n_points: int) -> int: ...
+def terms(estimator: str, n_points: int, m: int) -> int:
+    """Number of terms the estimator averages at factor m on n_points points."""
+
+def dynamic_eval(
+    data: F64,
+    rate: float,
+    data_type: str,
+    estimator: str,
+    start: I64,
+    length: I64,
+    ms: list[int],
+    progress: Progress = None,
+    direct: bool = False,
+) -> tuple[F64, F64, I64]:
+    """(taus, devs (E*T, row-major), ns) of the windows."""
+
+def simulate(kind: str, n: int, std: float, seed: int, tc: float = 0.0, tau0: float = 1.0) -> F64:
+    """kind: "white", "random_walk", "flicker", "markov"."""
+
+def _panic_for_test() -> None: ...
