@@ -42,7 +42,7 @@ def test_no_text_leaves_the_canvas(run):
         extents += [(t.get_text(), t.get_window_extent(renderer)) for t in fig.texts if t.get_text().strip()]
         for what, e in extents:
             assert e.x0 >= box.x0 - 1 and e.y0 >= box.y0 - 1 and e.x1 <= box.x1 + 1 and e.y1 <= box.y1 + 1, (name, what, e, box)
-        plots._plt().close(fig)
+        plots.pyplot().close(fig)
 
 
 def test_normalised_view_is_the_ratio_to_the_whole_record(run):
@@ -58,7 +58,7 @@ def test_normalised_view_is_the_ratio_to_the_whole_record(run):
     # centred at one on a log scale
     norm = mesh.norm
     assert norm.vmin == pytest.approx(1 / norm.vmax)
-    plots._plt().close(fig)
+    plots.pyplot().close(fig)
     with pytest.raises(ValueError, match="taus"):
         plots.heatmap(r, a.units, reference=a.static)  # other taus: refused, not misdrawn
 
@@ -74,7 +74,7 @@ def test_one_time_unit_throughout_the_report(tmp_path):
     r = dynavar.kdtvar(y, rate=1 / 0.3, min_window=200, max_window=2000)
     for fig in (plots.window(r, time_unit=(60.0, "min")), plots.coefficients(r, r.fit_noise(units="deg/h"), time_unit=(60.0, "min"))):
         assert fig.axes[-1].get_xlabel() == "time [min]"
-        plots._plt().close(fig)
+        plots.pyplot().close(fig)
 
 
 def test_pairs_that_are_not_separable_are_shaded_and_listed(run, tmp_path):
@@ -87,7 +87,7 @@ def test_pairs_that_are_not_separable_are_shaded_and_listed(run, tmp_path):
     bax = fig.axes["QNBKR".index("B") - (0 if "Q" in a.dfit.terms else 1)]
     line = [ln for ln in bax.lines if ln.get_label() == "fit per window"][0]
     assert np.array_equal(np.isnan(line.get_ydata()), m | ~np.isfinite(np.asarray(a.dfit.B)))
-    plots._plt().close(fig)
+    plots.pyplot().close(fig)
     out = run.report(tmp_path / "rep")
     s = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert s["axes"]["w_dph"]["dynamic"]["not_separable"]["BK"] == pytest.approx(m.mean())

@@ -147,3 +147,25 @@ def test_separability_per_window_follows_each_window():
     edf = np.array([[1e4], [30.0], [1e4], [30.0]]) * np.ones(5)
     _, _, corr, signif = fit_coefficients(taus, d, edf, "NBK")
     np.testing.assert_array_equal(not_separable(corr, signif)["BK"], [False, True, False, True])
+
+
+def test_one_fit_for_static_and_dynamic_results():
+    # fit_noise(result) and result.fit_noise() are one code path: the classes given are used
+    # (not dropped), a surface gives (E,) arrays, and edf= is for bare curves only
+    y = simulate.gyro(60_000, RATE, N=0.01, K=0.5, seed=5).data
+    r = dynavar.davar(y, rate=RATE, window=20_000, hop=10_000)
+    a = np.zeros(len(r.taus), dtype=int)
+    f1 = dynavar.fit_noise(r, units="deg/s", terms="NK", alpha=a)
+    f2 = r.fit_noise(units="deg/s", terms="NK", alpha=a)
+    f3 = r.fit_noise(units="deg/s", terms="NK", alpha=a - 2)
+    np.testing.assert_array_equal(f1.N, f2.N)
+    assert f1.N.shape == (len(r.epochs),) and not np.array_equal(f1.N, f3.N)
+    # each epoch's fit is the fit of that epoch's curve with the same EDF
+    e = r.edf(a)
+    for k in (0, len(r.epochs) - 1):
+        one = dynavar.fit_noise(r.taus, r.devs[k], edf=e[k], units="deg/s", terms="NK")
+        assert one.N == pytest.approx(f1.N[k], rel=1e-12) and one.K == pytest.approx(f1.K[k], rel=1e-12, abs=1e-15)
+    with pytest.raises(dynavar.InvalidArgumentError, match="not both"):
+        dynavar.fit_noise(r, edf=e)
+    s = dynavar.oadev(y, rate=RATE)
+    np.testing.assert_array_equal(s.edf(0), dynavar.confidence(s, alpha=0).edf)

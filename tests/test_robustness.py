@@ -220,12 +220,24 @@ def test_confidence_refuses_what_is_not_a_static_result(res):
         dynavar.confidence(res)
 
 
-def test_confidence_of_a_dynamic_result_points_to_its_method():
+def test_confidence_of_a_dynamic_result_is_the_same_object():
+    # one vocabulary: dynavar.confidence(r) and r.confidence() give a Confidence for a surface
+    # too, with (E, T) bounds and EDF, the whole record's classes, and each window's interval
+    # equal to the chi-square interval of its own EDF
+    from scipy.stats import chi2
+
     r = dynavar.davar(np.random.default_rng(9).standard_normal(3000), window=1000)
-    with pytest.raises(dynavar.DynavarError, match=r"r\.confidence\(level\)"):
-        dynavar.confidence(r)
-    lo, hi = r.confidence(0.9)
-    assert np.all((lo <= r.devs) | np.isnan(r.devs))
+    ci = dynavar.confidence(r, level=0.9)
+    assert isinstance(ci, dynavar.Confidence) and ci.lo.shape == r.devs.shape == ci.edf.shape
+    np.testing.assert_array_equal(ci.alpha, r.alpha)
+    e = ci.edf
+    ok = np.isfinite(r.devs)
+    np.testing.assert_allclose(ci.lo[ok], (r.devs * np.sqrt(e / chi2.ppf(0.95, e)))[ok], rtol=1e-12)
+    np.testing.assert_allclose(ci.hi[ok], (r.devs * np.sqrt(e / chi2.ppf(0.05, e)))[ok], rtol=1e-12)
+    lo, hi = r.confidence(0.9)  # it unpacks as (lo, hi)
+    np.testing.assert_array_equal(lo, ci.lo)
+    # the classes are identified once and kept
+    assert r.alpha is r.alpha
 
 
 @pytest.mark.parametrize("level", [0, 1, 1.5, -0.1, True, "high", float("nan")])

@@ -522,12 +522,12 @@ class Analysis:
     def _repr_html_(self) -> str:
         import html
 
-        from .report import _coef
+        from .report import coefficient_cell
 
         head = "".join(f"<th>{k}</th>" for k in TERMS)
         rows = "".join(
             f"<tr><td>{html.escape(a.name)}</td><td>{html.escape(a.axis.sensor or '-')}</td>"
-            + "".join(f"<td>{_coef(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>" for k in TERMS)
+            + "".join(f"<td>{coefficient_cell(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>" for k in TERMS)
             + f"<td>{html.escape(a.verdict)}</td></tr>"
             for a in self.axes
         )

@@ -222,15 +222,21 @@ def alpha_from_slopes(taus, devs, estimator: str) -> np.ndarray:
     return np.clip(alpha, lo, 2).astype(np.int64)
 
 
+def noise_classes(data, rate: float, data_type: str, ms, estimator: str) -> np.ndarray:
+    """Integer noise class alpha of the record `data` at each averaging factor of `ms` (lag-1
+    autocorrelation where 30 or more averaged points remain, the B1 ratio below; the core's
+    ``noise_id``), with the difference order the estimator's family allows."""
+    alpha, _, _ = _core.noise_id(data, rate, data_type, [int(m) for m in ms], _FAMILY[estimator][3])
+    return alpha.astype(np.int64)
+
+
 def identify_noise(res) -> np.ndarray:
     """Integer noise class alpha at each tau of a static result (lag-1 ACF, B1 fallback); a
     result without its data (:func:`dynavar.static.from_allantools`) from its slopes
     (:func:`alpha_from_slopes`)."""
     if res._data is None:
         return alpha_from_slopes(res.taus, res.devs, res.estimator)
-    dmax = _FAMILY[res.estimator][3]
-    alpha, _, _ = _core.noise_id(res._data, res.rate, res.data_type, [int(m) for m in res.m], dmax)
-    return alpha.astype(np.int64)
+    return noise_classes(res._data, res.rate, res.data_type, res.m, res.estimator)
 
 
 def edf(res, alpha) -> np.ndarray:
@@ -257,14 +263,16 @@ class Confidence:
         Averaging times in seconds.
     devs : ndarray, shape (T,)
         The deviations the intervals are around.
-    lo, hi : ndarray, shape (T,)
+    lo, hi : ndarray, shape (T,), or (E, T) for a dynamic result
         Lower and upper bounds of the deviation at the given level.
-    edf : ndarray, shape (T,)
+    edf : ndarray, shape (T,), or (E, T) for a dynamic result
         Equivalent degrees of freedom.
     alpha : ndarray of int, shape (T,)
         Noise class used at each tau.
     level : float
         Confidence level (0.683 is one sigma).
+
+    It unpacks as ``lo, hi``.
     """
 
     taus: np.ndarray
@@ -274,6 +282,9 @@ class Confidence:
     edf: np.ndarray
     alpha: np.ndarray
     level: float
+
+    def __iter__(self):
+        return iter((self.lo, self.hi))
 
 
 def scale_devs(devs, factor) -> np.ndarray:
@@ -369,7 +380,7 @@ def confidence(res, level: float = 0.683, alpha=None, *, rate=None, n=None, esti
 
     res = curve_result(res, rate, n, estimator, data_type)
     if isinstance(res, DynamicResult):
-        raise InvalidArgumentError("confidence() takes a static result; for a DynamicResult use r.confidence(level)")
+        return res.confidence(level, alpha)
     if not isinstance(res, StaticResult):
         raise InvalidArgumentError(f"res must be a result of a static estimator (dynavar.oadev, ...), got {type(res).__name__}")
     check_level(level)
@@ -395,25 +406,15 @@ def dynamic_edf(r, alpha=None) -> np.ndarray:
     ----------
     r : DynamicResult
     alpha : array_like of int, shape (T,), optional
-        Noise class per tau; by default identified once on the whole record (a window holds too
-        few samples at long tau for its own identification).
+        Noise class per tau; by default ``r.alpha``, the classes of the whole record, identified
+        once and kept (a window holds too few samples at long tau for its own identification).
 
     Notes
     -----
     Window lengths are rounded on a 0.5 % geometric grid before the EDF is computed, so a
     K-DTVAR surface with thousands of distinct lengths costs a few hundred EDF evaluations.
     """
-    from .static import _static
-
-    if alpha is None:
-        whole = _static(r.estimator, r._data, r.rate, r.data_type, r.taus)
-        alpha_t = np.zeros(len(r.m), dtype=np.int64)
-        if len(whole.m):
-            ids = identify_noise(whole)
-            lookup = dict(zip(whole.m.tolist(), ids.tolist()))
-            alpha_t = np.array([lookup.get(int(m), 0) for m in r.m], dtype=np.int64)
-    else:
-        alpha_t = check_alpha(alpha, len(r.m), r.estimator)
+    alpha_t = r.alpha if alpha is None else check_alpha(alpha, len(r.m), r.estimator)
     d, unmod, overl, _ = _FAMILY[r.estimator]
     points = r.length + (1 if r.data_type == "freq" else 0)
     out = np.full(r.devs.shape, np.nan)

@@ -20,11 +20,11 @@ import time
 import numpy as np
 
 from . import __version__, paper, plots
-from .report import CSS, _fmt, _img
+from .report import CSS, number, png_tag
 
 
 def _fig_data(sim, title, unit):
-    plt = plots._plt()
+    plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.plot(sim.t, sim.data, lw=0.4, color="C0")
     ax.set_xlabel("time [s]")
@@ -35,7 +35,7 @@ def _fig_data(sim, title, unit):
 
 
 def _fig_track(cases, key, truth, title, ylabel):
-    plt = plots._plt()
+    plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.6))
     if truth is not None:
         ax.plot(np.arange(len(truth)), truth, "k--", lw=1.2, label="truth")
@@ -75,7 +75,7 @@ def run(out_dir: str | None = None, seed: int = 1, log=print) -> pathlib.Path:
         save(plots.surface3d(fcases["DAVAR-1201"]["result"], "deg/h", "Fig. 10: DAVAR-1201 of the FOG start-up record"), "fig10_fog_davar.png", "Fig. 10")
         save(plots.window(fkd["result"], "Fig. 11: kurtosis and window length (FOG)"), "fig11_fog_window.png", "Fig. 11")
         save(plots.coefficients(fkd["result"], fkd["fit"], "Fig. 12: noise coefficients over time (K-DTVAR)"), "fig12_fog_coefficients.png", "Fig. 12")
-        plt = plots._plt()
+        plt = plots.pyplot()
         fig, ax = plt.subplots(figsize=(8, 3.6))
         for i, (n, c) in enumerate(fcases.items()):
             r = c["result"]
@@ -90,12 +90,12 @@ def run(out_dir: str | None = None, seed: int = 1, log=print) -> pathlib.Path:
         save(fig, "fig13_fog_B.png", "Fig. 13")
 
         rows1 = "".join(
-            f"<tr><td class='l'>{html.escape(n)}</td><td>{_fmt(c['up'])}</td><td>{_fmt(c['down'])}</td>"
-            + "".join(f"<td>{_fmt(c['errors'][t])}</td>" for t in paper.ERROR_TAUS) + "</tr>"
+            f"<tr><td class='l'>{html.escape(n)}</td><td>{number(c['up'])}</td><td>{number(c['down'])}</td>"
+            + "".join(f"<td>{number(c['errors'][t])}</td>" for t in paper.ERROR_TAUS) + "</tr>"
             for n, c in cases.items())
-        rows2 = "<tr><td class='l'>truth</td>" + "".join(f"<td>{_fmt(ftruth[k])}</td>" for k in "QNBKR") + "</tr>" + "".join(
+        rows2 = "<tr><td class='l'>truth</td>" + "".join(f"<td>{number(ftruth[k])}</td>" for k in "QNBKR") + "</tr>" + "".join(
             f"<tr><td class='l'>{html.escape(n)}</td>" + "".join(
-                f"<td>{_fmt(c['coeffs'][k])} ({100 * (c['coeffs'][k] / ftruth[k] - 1):+.0f} %)</td>" for k in "QNBKR") + "</tr>"
+                f"<td>{number(c['coeffs'][k])} ({100 * (c['coeffs'][k] / ftruth[k] - 1):+.0f} %)</td>" for k in "QNBKR") + "</tr>"
             for n, c in fcases.items())
         parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>dynavar demo: K-DTVAR versus DAVAR</title><style>{CSS}</style></head><body>",
                  "<h1>dynavar demo: K-DTVAR versus DAVAR</h1>",
@@ -115,7 +115,7 @@ def run(out_dir: str | None = None, seed: int = 1, log=print) -> pathlib.Path:
                  "<table><tr><th class='l'>method</th><th>Q [urad]</th><th>N [deg/sqrt(h)]</th><th>B [deg/h]</th>"
                  f"<th>K [deg/h^1.5]</th><th>R [deg/h^2]</th></tr>{rows2}</table>"]
         for name, cap in figs:
-            parts.append(f"<h2>{html.escape(cap)}</h2>{_img(tmp / name)}")
+            parts.append(f"<h2>{html.escape(cap)}</h2>{png_tag(tmp / name)}")
         parts.append("</body></html>")
         (tmp / "report.html").write_text("".join(parts), encoding="utf-8")
         out.mkdir(parents=True, exist_ok=True)

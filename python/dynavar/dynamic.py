@@ -90,6 +90,7 @@ class DynamicResult:
     bias_corrected: bool = False
     _data: np.ndarray | None = field(default=None, repr=False)
     _kurtosis: np.ndarray | None = field(default=None, repr=False)
+    _alpha: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def kurtosis(self) -> np.ndarray:
@@ -116,34 +117,33 @@ class DynamicResult:
 
         return dynamic_edf(self, alpha)
 
-    def confidence(self, level: float = 0.683, alpha=None):
-        """Chi-square bounds of every value: ``(lo, hi)``, each of shape (E, T)."""
-        from .confidence import check_level, interval
+    @property
+    def alpha(self) -> np.ndarray:
+        """Noise class of the whole record at each tau, shape (T,): identified once from the
+        analysed data and kept (the EDF, the intervals and the bias correction use it)."""
+        if self._alpha is None:
+            from .confidence import noise_classes
 
-        return interval(self.devs, self.edf(alpha), check_level(level))
+            self._alpha = noise_classes(self._data, self.rate, self.data_type, self.m, self.estimator)
+        return self._alpha
+
+    def confidence(self, level: float = 0.683, alpha=None):
+        """Chi-square bounds of every value, as a :class:`dynavar.Confidence` whose ``lo``,
+        ``hi`` and ``edf`` have shape (E, T); it unpacks as ``lo, hi``."""
+        from .confidence import Confidence, check_alpha, check_level, interval
+
+        level = check_level(level)
+        a = self.alpha if alpha is None else check_alpha(alpha, len(self.m), self.estimator)
+        e = self.edf(a)
+        lo, hi = interval(self.devs, e, level)
+        return Confidence(taus=self.taus, devs=self.devs, lo=lo, hi=hi, edf=e, alpha=a, level=level)
 
     def fit_noise(self, *, units=None, terms="QNBKR", method="wnnls", alpha=None):
-        """IEEE-952 coefficients of every epoch, as (E,) arrays in a :class:`dynavar.NoiseFit`.
+        """IEEE-952 coefficients of every epoch, as (E,) arrays in a :class:`dynavar.NoiseFit`
+        (:func:`dynavar.fit_noise`: all epochs at once, EDF weights per epoch and tau)."""
+        from .noise import fit_noise
 
-        All epochs are fitted at once (batched weighted NNLS, EDF weights per epoch and tau).
-        `units` as for :func:`dynavar.fit_noise` (None: the data's own unit).
-        """
-        from .noise import TERMS, _check_terms, _make_fit, _slopes, check_units, fit_coefficients
-
-        units = check_units(units)
-        terms = _check_terms(terms)
-        if self.estimator in ("mdev", "tdev"):
-            raise InvalidArgumentError(f"the IEEE-952 model is for the Allan variance, not {self.estimator}")
-        E = len(self.epochs)
-        if method == "slopes":
-            vals = _slopes(self.taus, self.devs, terms)
-            nan = {k: np.full(E, np.nan) for k in TERMS}
-            return _make_fit(vals, nan, units, "slopes", terms, "none")
-        if method != "wnnls":
-            raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
-        e = self.edf(alpha)
-        internal, sd_int, corr, signif = fit_coefficients(self.taus, self.devs, e, terms)
-        return _make_fit(internal, sd_int, units, "wnnls", terms, "edf", corr, signif)
+        return fit_noise(self, units=units, terms=terms, method=method, alpha=alpha)
 
     def to_frame(self):
         """Long-format :class:`pandas.DataFrame` with columns epoch, tau, dev, n (pandas needed)."""
@@ -230,12 +230,9 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
     if bias_correction:
         if estimator != "totdev":
             raise InvalidArgumentError(f"bias_correction=True applies to estimator='totdev', not {estimator!r}")
-        from .confidence import identify_noise, scale_devs, totvar_bias
-        from .static import totdev
+        from .confidence import scale_devs, totvar_bias
 
-        whole = totdev(arr, rate=rate, data_type=dt, taus=t)
-        alpha = np.zeros(len(ms), dtype=np.int64)
-        alpha[np.isin(ms, whole.m)] = identify_noise(whole)[np.isin(whole.m, ms)]
+        alpha = res.alpha  # the whole record's classes at the surface's taus
         T = length / rate
         bias = np.array([totvar_bias(alpha, t, Te) for Te in T])
         res.devs = scale_devs(res.devs, 1.0 / np.sqrt(bias))

@@ -339,6 +339,17 @@ class NoiseFit:
         c = np.array([self._internal[k] for k in TERMS], dtype=float)
         return np.sqrt(design(taus) @ (c**2).T)
 
+    def asymptotes(self, taus) -> dict:
+        """The Allan deviation of each fitted term alone at `taus` (seconds), in the rate unit:
+        ``sqrt(3) Q/tau``, ``N/sqrt(tau)``, ``0.664 B``, ``K sqrt(tau/3)``, ``R tau/sqrt(2)``;
+        only the terms fitted above zero (one curve)."""
+        t = np.asarray(taus, dtype=float)
+        c = self._internal
+        shapes = {"Q": lambda: np.sqrt(3) * c["Q"] / t, "N": lambda: c["N"] / np.sqrt(t),
+                  "B": lambda: np.full_like(t, np.sqrt(_LN2PI) * c["B"]), "K": lambda: c["K"] * np.sqrt(t / 3),
+                  "R": lambda: c["R"] * t / np.sqrt(2)}
+        return {k: f() for k, f in shapes.items() if np.all(np.asarray(c[k]) > 0)}
+
     @property
     def sensor(self) -> str | None:
         """"gyro" or "accel" from the rate unit (None for "1" or no unit)."""
@@ -489,33 +500,27 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
     -------
     NoiseFit
     """
-    from .confidence import check_alpha, curve_result, identify_noise, is_curve
-    from .confidence import edf as edf_of
+    from .confidence import curve_result, is_curve
     from .dynamic import DynamicResult
     from .static import StaticResult
 
     if devs is None and is_curve(res) or any(v is not None for v in (rate, n, estimator)):
         res = curve_result(res, rate, n, estimator, data_type)  # allantools' (taus, devs, errs, ns)
-
     units = check_units(units)
     terms = _check_terms(terms)
     if method not in ("wnnls", "slopes"):
         raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
-    if isinstance(res, DynamicResult):
-        if devs is not None or edf is not None:
-            raise InvalidArgumentError("give either a result or taus and devs, not both")
-        return res.fit_noise(units=units, terms=terms, method=method, alpha=alpha)
     weights = "edf"
-    if isinstance(res, StaticResult):
+    if isinstance(res, (StaticResult, DynamicResult)):
+        # any result: taus (T,), devs (T,) or (E, T), and its EDF for the noise classes
         if devs is not None or edf is not None:
             raise InvalidArgumentError("give either a result or taus and devs (and edf), not both")
-        taus, d = res.taus, res.devs
         if res.estimator in ("mdev", "tdev"):
             raise InvalidArgumentError(f"the IEEE-952 model is for the Allan variance; fit a result of oadev, adev or totdev, not {res.estimator}")
-        _check_curve(taus, d)
-        if alpha is None:
-            alpha = res.alpha if res.alpha is not None else identify_noise(res)
-        e = edf_of(res, check_alpha(alpha, len(res.m), res.estimator))
+        taus, d = res.taus, res.devs
+        if d.ndim == 1:
+            _check_curve(taus, d)
+        e = None if method == "slopes" else res.edf(alpha)
     else:
         if res is None or isinstance(res, (str, bytes, dict)):
             raise InvalidArgumentError(f"res must be a result (dynavar.oadev, ...) or taus in seconds, got {type(res).__name__}")
@@ -540,10 +545,13 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise InvalidArgumentError(f"edf[{i}]={e[i]} must be finite and > 0 (degrees of freedom)")
+    one = d.ndim == 1  # one curve: plain floats; a surface: (E,) arrays
+    d2 = d[None, :] if one else d
+    pick = (lambda v: float(v[0])) if one else (lambda v: v)  # noqa: E731
     if method == "slopes":
-        vals = {k: float(v[0]) for k, v in _slopes(taus, d, terms).items()}
-        return _make_fit(vals, {k: math.nan for k in TERMS}, units, "slopes", terms, "none")
-    coef, sd, corr, signif = fit_coefficients(taus, d[None, :], None if e is None else e[None, :], terms)
-    internal = {k: float(v[0]) for k, v in coef.items()}
-    sd_int = {k: float(v[0]) for k, v in sd.items()}
+        vals = {k: pick(v) for k, v in _slopes(taus, d2, terms).items()}
+        return _make_fit(vals, {k: pick(np.full(len(d2), math.nan)) for k in TERMS}, units, "slopes", terms, "none")
+    coef, sd, corr, signif = fit_coefficients(taus, d2, None if e is None else (e[None, :] if one else e), terms)
+    internal = {k: pick(v) for k, v in coef.items()}
+    sd_int = {k: pick(v) for k, v in sd.items()}
     return _make_fit(internal, sd_int, units, "wnnls", terms, weights, corr, signif)

@@ -9,7 +9,8 @@ NAMES = {"Q": "angle quantisation Q", "N": "angle random walk N", "B": "bias ins
          "K": "rate random walk K", "R": "rate ramp R"}
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files, no display)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -44,7 +45,7 @@ def _epoch_axis(r, unit=None):
 
 def surface3d(r, unit: str, title: str = "", time_unit=None):
     """The dynamic deviation as a surface over time and log tau (the paper's Figs. 4, 9, 10)."""
-    plt = _plt()
+    plt = pyplot()
     fig = plt.figure(figsize=(8, 5.5))
     ax = fig.add_subplot(111, projection="3d")
     t, tl = _epoch_axis(r, time_unit)
@@ -66,7 +67,7 @@ def heatmap(r, unit: str, title: str = "", reference=None, time_unit=None):
     the same estimator at the same taus, e.g. of the whole record) it is the ratio of each
     window's deviation to it, on a log scale centred at 1, so that a change of the noise stands
     out instead of the slope of the white noise."""
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.colors import LogNorm
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -105,7 +106,7 @@ def heatmap(r, unit: str, title: str = "", reference=None, time_unit=None):
 
 def window(r, title: str = "", time_unit=None):
     """Kurtosis and window length over time (the paper's Figs. 5, 11)."""
-    plt = _plt()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     t, tl = _epoch_axis(r, time_unit)
     a1.plot(t, r.kurtosis, lw=1, color="C0")
@@ -125,7 +126,7 @@ def window(r, title: str = "", time_unit=None):
 
 def coefficients(r, fit, title: str = "", time_unit=None):
     """Each fitted IEEE-952 coefficient over time with its one-sigma band (Figs. 12, 13)."""
-    plt = _plt()
+    plt = pyplot()
     terms = fit.terms
     fig, axes = plt.subplots(len(terms), 1, figsize=(8, 1.9 * len(terms) + 0.6), sharex=True, squeeze=False)
     t, tl = _epoch_axis(r, time_unit)
@@ -165,8 +166,7 @@ def coefficients(r, fit, title: str = "", time_unit=None):
 
 def adev(res, ci, fit, unit: str, title: str = ""):
     """Static deviation with confidence intervals, the fitted model and its asymptotes."""
-    plt = _plt()
-    from .noise import _LN2PI
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 5))
     yerr = np.vstack([res.devs - ci.lo, ci.hi - res.devs])
@@ -174,11 +174,9 @@ def adev(res, ci, fit, unit: str, title: str = ""):
                 label=f"{res.estimator} ({ci.level:.1%} interval)")
     tt = np.logspace(np.log10(res.taus[0]), np.log10(res.taus[-1]), 200)
     ax.plot(tt, fit.model_adev(tt), color="C3", lw=1.5, label="fitted IEEE-952 model")
-    c = fit._internal
-    shapes = {"Q": np.sqrt(3) * c["Q"] / tt, "N": c["N"] / np.sqrt(tt), "B": np.full_like(tt, np.sqrt(_LN2PI) * c["B"]),
-              "K": c["K"] * np.sqrt(tt / 3), "R": c["R"] * tt / np.sqrt(2)}
+    shapes = fit.asymptotes(tt)
     for i, k in enumerate("QNBKR"):
-        if c[k] > 0:
+        if k in shapes:
             ax.plot(tt, shapes[k], ls="--", lw=1, color=f"C{i}", label=f"{k} = {getattr(fit, k):.4g} {fit.units[k]}")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -197,4 +195,4 @@ def save(fig, path, dpi=150):
     """Write `fig` as PNG and close it. zlib level 3 instead of the default 6: a third of the
     time of writing a figure, for files about a quarter larger."""
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})
-    _plt().close(fig)
+    pyplot().close(fig)

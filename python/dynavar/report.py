@@ -24,12 +24,14 @@ th{background:#f3f3f3} td.l,th.l{text-align:left} img{max-width:100%;margin:.5em
 """
 
 
-def _img(path: pathlib.Path) -> str:
+def png_tag(path: pathlib.Path) -> str:
+    """An <img> with the PNG file embedded (the report stays one file)."""
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(path.name)}" src="data:image/png;base64,{data}">'
 
 
-def _fmt(v):
+def number(v):
+    """A number for the tables: 4 significant figures, '-' where not finite."""
     try:
         v = float(v)
     except (TypeError, ValueError):
@@ -39,7 +41,7 @@ def _fmt(v):
     return f"{v:.4g}"
 
 
-def _coef(value, sd, unit) -> str:
+def coefficient_cell(value, sd, unit) -> str:
     """A fitted coefficient for the tables: "not resolved" where the fit put it at zero, a flag
     where its standard error exceeds the value, always with its unit."""
     v, e = float(value), float(sd)
@@ -47,8 +49,8 @@ def _coef(value, sd, unit) -> str:
     if not np.isfinite(v) or v == 0.0:
         return "<span class='nr'>not resolved</span>"
     flag = " <span class='flag' title='standard error larger than the value'>(uncertain)</span>" if np.isfinite(e) and e > v else ""
-    err = f" &plusmn; {_fmt(e)}" if np.isfinite(e) else ""
-    return f"{_fmt(v)}{err} {u}{flag}"
+    err = f" &plusmn; {number(e)}" if np.isfinite(e) else ""
+    return f"{number(v)}{err} {u}{flag}"
 
 
 def _separability(a) -> str:
@@ -146,11 +148,11 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
         sensor = a.axis.sensor or "-"
         parts.append(f"<tr><td class='l'>{html.escape(a.name)}</td><td class='l'>{html.escape(sensor)}</td><td class='l'>{html.escape(a.units)}</td>")
         for k in TERMS:
-            parts.append(f"<td>{_coef(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>")
+            parts.append(f"<td>{coefficient_cell(getattr(a.fit, k), a.fit.uncertainty[k], a.fit.units[k])}</td>")
         spread = ""
         if a.dfit is not None:
             spread = "; ".join(
-                f"{k} {_fmt(np.nanmedian(getattr(a.dfit, k)))} ({_fmt(np.nanpercentile(getattr(a.dfit, k), 5))}-{_fmt(np.nanpercentile(getattr(a.dfit, k), 95))})"
+                f"{k} {number(np.nanmedian(getattr(a.dfit, k)))} ({number(np.nanpercentile(getattr(a.dfit, k), 5))}-{number(np.nanpercentile(getattr(a.dfit, k), 95))})"
                 for k in a.dfit.terms)
         parts.append(f"<td class='l'>{spread or '-'}</td><td class='l'>{html.escape(a.verdict)}</td></tr>")
     parts.append("</table><p>Static coefficients: weighted non-negative fit of the IEEE Std 952 model to the "
@@ -163,7 +165,7 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
         parts.append(f"<div class='verdict'>{html.escape(a.verdict)}</div>")
         parts.append(_separability(a))
         if getattr(a, "readoffs", None):
-            rows = "".join(f"<tr><td class='l'>{html.escape(r['name'])}</td><td>{_fmt(r['value'])}</td><td class='l'>{html.escape(r['unit'])}</td>"
+            rows = "".join(f"<tr><td class='l'>{html.escape(r['name'])}</td><td>{number(r['value'])}</td><td class='l'>{html.escape(r['unit'])}</td>"
                            f"<td class='l'>{html.escape(r['how'])}</td></tr>" for r in a.readoffs)
             parts.append("<table class='readoffs'><tr><th class='l'>read-off</th><th>value</th><th class='l'>unit</th>"
                          f"<th class='l'>how it was read from the Allan deviation</th></tr>{rows}</table>"
@@ -173,8 +175,8 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
             parts.append(_plotly_surface(a, include_js, tu))
             include_js = False
         for f in figures.get(a.name, []):
-            parts.append(_img(fig_dir / f))
-        rows = "".join(f"<tr><td>{_fmt(t)}</td><td>{_fmt(d)}</td><td>{_fmt(lo)}</td><td>{_fmt(hi)}</td><td>{int(n)}</td><td>{int(al)}</td></tr>"
+            parts.append(png_tag(fig_dir / f))
+        rows = "".join(f"<tr><td>{number(t)}</td><td>{number(d)}</td><td>{number(lo)}</td><td>{number(hi)}</td><td>{int(n)}</td><td>{int(al)}</td></tr>"
                        for t, d, lo, hi, n, al in zip(a.static.taus, a.static.devs, a.ci.lo, a.ci.hi, a.static.ns, a.ci.alpha))
         parts.append(f"<details><summary>static {a.static.estimator} table</summary><table><tr><th>tau [s]</th><th>dev [{html.escape(a.units)}]</th>"
                      f"<th>lo</th><th>hi</th><th>terms</th><th>alpha</th></tr>{rows}</table></details>")

@@ -87,6 +87,17 @@ class StaticResult:
     def __getitem__(self, i):
         return (self.taus, self.devs, self.errs, self.ns)[i]
 
+    def edf(self, alpha=None) -> np.ndarray:
+        """Equivalent degrees of freedom of each value, shape (T,), for the noise classes
+        `alpha` (one, or one per tau); by default the classes of the bias correction, else
+        identified from the data (from the curve's slopes for a curve without data)."""
+        from .confidence import check_alpha, identify_noise
+        from .confidence import edf as edf_of
+
+        if alpha is None:
+            alpha = self.alpha if self.alpha is not None else identify_noise(self)
+        return edf_of(self, check_alpha(alpha, len(self.m), self.estimator))
+
     @property
     def n_phase(self) -> int:
         """Number of angle (phase) points N the estimator worked on."""
