@@ -189,7 +189,7 @@ def test_a_killed_runs_hidden_directory_is_cleaned_by_the_next_run(tmp_path, axe
 
 def test_a_dense_surface_is_thinned_where_drawn_and_kept_whole_in_parquet(tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
-    from dynavar.analysis import CSV_MAX_EPOCHS
+    from dynavar.outputs import CSV_MAX_EPOCHS
 
     y = simulate.gyro(60_000, RATE, N=0.3, units="deg/s", seed=5).data
     write(tmp_path / "f.csv", {"gx_dps": y})

@@ -1,11 +1,10 @@
-"""The analysis behind ``dynavar analyze``: per axis, the static deviation with intervals and
-fitted coefficients, the dynamic surface with per-epoch coefficients, and the files of the
-output directory (written to a temporary directory and moved into place at the end)."""
+"""The analysis behind ``dynavar analyze``: the record read and its axes resolved (units never
+assumed), then per axis the static deviation with intervals, fitted coefficients and read-offs,
+the dynamic surface with per-epoch coefficients, and a verdict; one progress display for the
+run. The files it writes are :mod:`dynavar.outputs`."""
 
 from __future__ import annotations
 
-import csv
-import json
 import pathlib
 import sys
 import time
@@ -14,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import __version__
 from . import static as static_estimators
 from .confidence import confidence
 from .dynamic import davar, default_windows, kdtvar
@@ -22,6 +20,7 @@ from .errors import InvalidArgumentError
 from .noise import fit_noise, readoffs
 from .static import oadev
 from .units import TERMS
+
 
 @dataclass
 class Options:
@@ -186,211 +185,6 @@ def analyze_axis(axis: Axis, y, rate, opts: Options, progress=None, step=None) -
     return res
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(type(o))
-
-
-def write_outputs(results, record, rate, opts: Options, out_dir, step=None, sampling=None):
-    """Write every output into a temporary directory beside `out_dir`, then move them in.
-
-    `sampling` is summary.json's ``sampling`` entry: ``rate_hz``, ``rate_source``, ``missing``,
-    ``max_jitter_s``."""
-    from . import plots, report
-
-    warnings.filterwarnings("ignore", module="matplotlib")
-
-    from .outdir import Staging
-
-    step = step or (lambda label: None)
-    stage = Staging(out_dir)
-    with stage as tmp:
-        figures = {}
-        used = set()
-        tu = plots.choose_time_unit(record.n / rate)  # one time unit for every figure of the report
-        for a in results:
-            safe = _file_stem(a.name, used)
-            f = f"adev_{safe}.png"
-            plots.save(plots.adev(a.static, a.ci, a.fit, a.units, f"{a.name}: static {a.static.estimator}"), tmp / f)
-            figures.setdefault(a.name, []).append(f)
-            if a.dynamic is not None:
-                r = a.dynamic
-                for kind, draw in (
-                    ("surface", lambda: plots.surface3d(r, a.units, f"{a.name}: {r.params['method'].upper()} ({r.estimator})", time_unit=tu)),
-                    ("normalised", lambda: plots.heatmap(r, a.units, f"{a.name}: {r.estimator} over the whole record's",
-                                                         reference=a.whole, time_unit=tu)),
-                    ("window", lambda: plots.window(r, f"{a.name}: window kurtosis and length", time_unit=tu)),
-                    ("coefficients", lambda: plots.coefficients(r, a.dfit, f"{a.name}: noise coefficients per window", time_unit=tu)),
-                ):
-                    f = f"{kind}_{safe}.png"
-                    plots.save(draw(), tmp / f)  # one figure in memory at a time
-                    figures[a.name].append(f)
-            step(f"figures {a.name}")
-        # surface.csv (every epoch up to CSV_MAX_EPOCHS per axis, else every k-th) and, when it
-        # was thinned, surface.parquet with every epoch
-        thinned = {}
-        with open(tmp / "surface.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["axis", "epoch_s", "tau_s", "dev", "n"])
-            for a in results:
-                if a.dynamic is None:
-                    for t, d, n in zip(a.static.taus, a.static.devs, a.static.ns):
-                        w.writerow([a.name, "", f"{t:.10g}", f"{d:.10g}", int(n)])
-                    continue
-                r = a.dynamic
-                every = thin_step(len(r.epochs), CSV_MAX_EPOCHS)
-                if every > 1:
-                    thinned[a.name] = every
-                for e in range(0, len(r.epochs), every):
-                    for j in range(len(r.taus)):
-                        w.writerow([a.name, f"{r.epochs[e]:.10g}", f"{r.taus[j]:.10g}", f"{r.devs[e, j]:.10g}", int(r.ns[e, j])])
-        surface_note = None
-        if thinned:
-            _surface_parquet(results, tmp / "surface.parquet")
-            surface_note = (f"surface.csv holds every {', '.join(f'{k}th epoch of {n}' for n, k in thinned.items())} "
-                            f"(at most {CSV_MAX_EPOCHS} per axis); surface.parquet holds every epoch")
-        with open(tmp / "coefficients.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            # each coefficient with its standard error and the unit of both (not the input's)
-            head = ["axis", "epoch_s", "start", "length", "kurtosis"]
-            for k in TERMS:
-                head += [k, f"{k}_sd", f"{k}_unit"]
-            w.writerow(head + ["data_unit", "not_separable"])
-            for a in results:
-                data_unit = a.axis.data_unit
-                if a.dynamic is None:
-                    row = [a.name, "", "", a.static.n_samples, ""]
-                    for k in TERMS:
-                        row += [f"{getattr(a.fit, k):.8g}", f"{a.fit.uncertainty[k]:.8g}", a.fit.units[k]]
-                    w.writerow(row + [data_unit, " ".join(p for p, m in a.fit.not_separable.items() if m)])
-                    continue
-                r, f = a.dynamic, a.dfit
-                apart = {p: np.asarray(m) for p, m in f.not_separable.items()}
-                for e in range(len(r.epochs)):
-                    row = [a.name, f"{r.epochs[e]:.10g}", int(r.start[e]), int(r.length[e]), f"{r.kurtosis[e]:.8g}"]
-                    for k in TERMS:
-                        row += [f"{np.asarray(getattr(f, k))[e]:.8g}", f"{np.asarray(f.uncertainty[k])[e]:.8g}", f.units[k]]
-                    w.writerow(row + [data_unit, " ".join(p for p, m in apart.items() if m[e])])
-        # kalibr.yaml
-        kalibr, kalibr_warnings = kalibr_yaml(results, rate, record.topic)
-        (tmp / "kalibr.yaml").write_text(kalibr)
-        # summary.json
-        summary = {
-            "dynavar_version": __version__,
-            "source": record.source,
-            "format": record.format,
-            "notes": list(record.notes) + kalibr_warnings + ([surface_note] if surface_note else []),
-            "rate_hz": rate,
-            "sampling": sampling,
-            "samples": record.n,
-            "options": {k: v for k, v in vars(opts).items()},
-            "axes": {},
-        }
-        for a in results:
-            ax = a.axis
-            entry = {"units": a.units, "data_unit": ax.data_unit, "unit_source": ax.unit_source,
-                     "data_type": ax.data_type, "sensor": ax.sensor, "static": {"estimator": a.static.estimator, "taus_s": a.static.taus, "devs": a.static.devs,
-                                                  "lo": a.ci.lo, "hi": a.ci.hi, "alpha": a.ci.alpha, "coefficients": a.fit.to_dict()},
-                     "readoffs": a.readoffs, "verdict": a.verdict}
-            if a.dynamic is not None:
-                r, f = a.dynamic, a.dfit
-                entry["dynamic"] = {
-                    "params": {k: (v if not isinstance(v, np.generic) else v.item()) for k, v in r.params.items()},
-                    "estimator": r.estimator,
-                    "epochs": len(r.epochs),
-                    "taus_s": r.taus,
-                    "window_samples": {"min": int(r.length.min()), "max": int(r.length.max())},
-                    "coefficients_over_time": {
-                        k: {"median": float(np.nanmedian(getattr(f, k))), "p05": float(np.nanpercentile(getattr(f, k), 5)),
-                            "p95": float(np.nanpercentile(getattr(f, k), 95)), "unit": f.units[k]} for k in f.terms},
-                    # the share of windows in which each pair of neighbouring terms trades off
-                    "not_separable": {p: float(np.mean(m)) for p, m in f.not_separable.items()},
-                }
-            summary["axes"][a.name] = entry
-        step("tables")
-        (tmp / "report.html").write_text(report.render(results, record, rate, opts, figures, tmp, sampling), encoding="utf-8")
-        step("report")
-        # exactly the files of the directory
-        summary["files"] = sorted([p.name for p in tmp.iterdir()] + ["summary.json"])
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
-        stage.commit()
-    return summary
-
-
-CSV_MAX_EPOCHS = 2000  # epochs per axis written to surface.csv (beyond: thinned, Parquet in full)
-DRAW_MAX_EPOCHS = 400  # epochs per axis drawn in the report's interactive surface
-
-
-def thin_step(n: int, most: int) -> int:
-    """The step k that keeps at most `most` of n items (every k-th)."""
-    return max(1, -(-n // most))
-
-
-def _surface_parquet(results, path):
-    """Every epoch of every dynamic surface, long format (axis, epoch_s, tau_s, dev, n)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    parts = []
-    for a in results:
-        if a.dynamic is None:
-            continue
-        r = a.dynamic
-        E, T = r.devs.shape
-        parts.append(pa.table({"axis": pa.array([a.name] * (E * T)), "epoch_s": np.repeat(r.epochs, T), "tau_s": np.tile(r.taus, E),
-                               "dev": r.devs.ravel(), "n": r.ns.ravel()}))
-    pq.write_table(pa.concat_tables(parts), path)
-
-
-def _file_stem(name: str, used: set) -> str:
-    """A file-name stem for an axis: its name with anything but letters, digits, - and _ as _,
-    made distinct from the stems already `used` ("g.x" and "g/x" -> "g_x", "g_x_2")."""
-    stem = "".join(c if c.isalnum() or c in "-_" else "_" for c in name) or "axis"
-    k, out = 1, stem
-    while out.lower() in used:
-        k += 1
-        out = f"{stem}_{k}"
-    used.add(out.lower())
-    return out
-
-
-def kalibr_yaml(results, rate, topic=None):
-    """Kalibr's IMU noise file (its definitions: continuous-time noise densities and bias random
-    walks in SI units per sqrt(Hz)) from the static fits, the largest value over the axes of each
-    sensor. A term the fit put at zero is written as a comment saying it was not resolved, never
-    as 0. Returns the text and the warnings."""
-    lines = ["# IMU noise parameters for Kalibr (allan_variance_ros layout), from dynavar's static fit;",
-             "# each value is the largest over the sensor's axes"]
-    warnings_ = []
-    for sensor, title in (("accel", "Accelerometers"), ("gyro", "Gyroscopes")):
-        axes = [a for a in results if a.axis.sensor == sensor]
-        if not axes:
-            continue
-        prefix = "accelerometer" if sensor == "accel" else "gyroscope"
-        lines.append(f"#{title}")
-        ks = {a.name: a.fit.to_kalibr() for a in axes}
-        for key, what, term in ((f"{prefix}_noise_density", "Noise density (continuous-time)", "N"),
-                                (f"{prefix}_random_walk", "Bias random walk", "K")):
-            vals = [v[key] for v in ks.values() if v[key] is not None]
-            unresolved = [n for n, v in ks.items() if v[key] is None]
-            if unresolved:
-                msg = (f"{key}: not resolved on {', '.join(unresolved)} (the fit put {term} at zero: the record is too "
-                       "short or too quiet to show it)")
-                warnings_.append(msg)
-            if vals:
-                lines.append(f"{key}: {max(vals):.6e}   # {what}")
-            else:
-                lines.append(f"# {key}: not resolved (the fit put {term} at zero on every axis)")
-    if len(lines) == 2:
-        lines.append("# not available: no axis is in a physical gyroscope or accelerometer unit")
-    lines.append(f"rostopic: {topic or '/imu0'}   # the IMU ROS topic")
-    lines.append(f"update_rate: {rate:.6g}   # Hz (for discretization of the values above)")
-    return "\n".join(lines) + "\n", warnings_
-
-
 def check_options(opts: Options, n: int):
     if opts.method not in ("kdtvar", "davar", "static"):
         raise InvalidArgumentError(f"--method={opts.method!r} is not one of 'kdtvar', 'davar', 'static'")
@@ -484,6 +278,8 @@ class Analysis:
         step = None
         if progress is not None:
             step = lambda label: progress.step(label, 1, "figures" if label.startswith("figures") else "report")  # noqa: E731
+        from .outputs import write_outputs
+
         return write_outputs(self.axes, self.record, self.rate, self.options, out, sampling=self.sampling, step=step)
 
     def release_samples(self):
@@ -696,5 +492,3 @@ def _peak_rss() -> int:
         return 0
     kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return kb if sys.platform == "darwin" else kb * 1024  # macOS reports bytes, Linux KiB
-
-

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import _core
 from ._input import as_count, check_progress, as_data, as_data_type, as_rate, as_taus
+from .classes import Confidence, check_alpha, check_level, dynamic_edf, interval, noise_classes, scale_devs, totvar_bias
 from .errors import InvalidArgumentError, TooLargeError, TooShortError
 from .static import ESTIMATORS
 
@@ -112,9 +113,7 @@ class DynamicResult:
 
     def edf(self, alpha=None) -> np.ndarray:
         """Equivalent degrees of freedom of every value, shape (E, T); see
-        :func:`dynavar.confidence.dynamic_edf`."""
-        from .confidence import dynamic_edf
-
+        :func:`dynavar.classes.dynamic_edf`."""
         return dynamic_edf(self, alpha)
 
     @property
@@ -122,16 +121,12 @@ class DynamicResult:
         """Noise class of the whole record at each tau, shape (T,): identified once from the
         analysed data and kept (the EDF, the intervals and the bias correction use it)."""
         if self._alpha is None:
-            from .confidence import noise_classes
-
             self._alpha = noise_classes(self._data, self.rate, self.data_type, self.m, self.estimator)
         return self._alpha
 
     def confidence(self, level: float = 0.683, alpha=None):
         """Chi-square bounds of every value, as a :class:`dynavar.Confidence` whose ``lo``,
         ``hi`` and ``edf`` have shape (E, T); it unpacks as ``lo, hi``."""
-        from .confidence import Confidence, check_alpha, check_level, interval
-
         level = check_level(level)
         a = self.alpha if alpha is None else check_alpha(alpha, len(self.m), self.estimator)
         e = self.edf(a)
@@ -230,8 +225,6 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
     if bias_correction:
         if estimator != "totdev":
             raise InvalidArgumentError(f"bias_correction=True applies to estimator='totdev', not {estimator!r}")
-        from .confidence import scale_devs, totvar_bias
-
         alpha = res.alpha  # the whole record's classes at the surface's taus
         T = length / rate
         bias = np.array([totvar_bias(alpha, t, Te) for Te in T])

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .confidence import curve_result, is_curve
 from .errors import InvalidArgumentError
 from .units import TERMS, check_units, report_units, sensor_of, to_report_factor, to_si_factor
 
@@ -464,6 +465,12 @@ def _check_curve(taus: np.ndarray, devs: np.ndarray) -> None:
         )
 
 
+def _is_result(res) -> bool:
+    """A result of dynavar's estimators, static or dynamic: taus, devs, the estimator's name
+    and an ``edf(alpha)`` method."""
+    return all(hasattr(res, a) for a in ("taus", "devs", "estimator")) and callable(getattr(res, "edf", None))
+
+
 def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wnnls", alpha=None, rate=None, n=None,
               estimator=None, data_type="freq") -> NoiseFit:
     """Fit the IEEE-952 coefficients to a deviation curve.
@@ -500,10 +507,6 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
     -------
     NoiseFit
     """
-    from .confidence import curve_result, is_curve
-    from .dynamic import DynamicResult
-    from .static import StaticResult
-
     if devs is None and is_curve(res) or any(v is not None for v in (rate, n, estimator)):
         res = curve_result(res, rate, n, estimator, data_type)  # allantools' (taus, devs, errs, ns)
     units = check_units(units)
@@ -511,7 +514,7 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
     if method not in ("wnnls", "slopes"):
         raise InvalidArgumentError(f"method={method!r} is not one of 'wnnls', 'slopes'")
     weights = "edf"
-    if isinstance(res, (StaticResult, DynamicResult)):
+    if _is_result(res):
         # any result: taus (T,), devs (T,) or (E, T), and its EDF for the noise classes
         if devs is not None or edf is not None:
             raise InvalidArgumentError("give either a result or taus and devs (and edf), not both")

@@ -14,6 +14,14 @@ import numpy as np
 from . import __version__
 from .units import TERMS
 
+DRAW_MAX_EPOCHS = 400  # epochs per axis drawn in the report's interactive surface
+
+
+def thin_step(n: int, most: int) -> int:
+    """The step k that keeps at most `most` of n items (every k-th)."""
+    return max(1, -(-n // most))
+
+
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1100px;color:#222}
 h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
@@ -105,8 +113,6 @@ def _plotly_adev(results) -> str:
 def _plotly_surface(a, include_js: bool, time_unit=(1.0, "s")) -> str:
     import plotly.graph_objects as go
     import plotly.io as pio
-
-    from .analysis import DRAW_MAX_EPOCHS, thin_step
 
     r = a.dynamic
     every = thin_step(len(r.epochs), DRAW_MAX_EPOCHS)  # what is drawn is bounded; the files keep all

@@ -13,6 +13,8 @@ import numpy as np
 
 from . import _core
 from ._input import as_count, as_data, as_data_type, as_rate, as_taus, check_progress
+from .classes import check_alpha, identify_noise, scale_devs, totvar_bias
+from .classes import edf as edf_of
 from .errors import InvalidArgumentError, TooShortError
 
 ESTIMATORS = ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev")
@@ -91,9 +93,6 @@ class StaticResult:
         """Equivalent degrees of freedom of each value, shape (T,), for the noise classes
         `alpha` (one, or one per tau); by default the classes of the bias correction, else
         identified from the data (from the curve's slopes for a curve without data)."""
-        from .confidence import check_alpha, identify_noise
-        from .confidence import edf as edf_of
-
         if alpha is None:
             alpha = self.alpha if self.alpha is not None else identify_noise(self)
         return edf_of(self, check_alpha(alpha, len(self.m), self.estimator))
@@ -234,7 +233,6 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
     """
     res = _static("totdev", data, rate, data_type, taus, progress)
     if bias_correction:
-        from .confidence import identify_noise, scale_devs, totvar_bias
 
         alpha = identify_noise(res)
         bias = totvar_bias(alpha, res.taus, res.record_seconds)
@@ -252,7 +250,7 @@ def from_allantools(result, *, rate, n, estimator, data_type="freq") -> StaticRe
     Nothing that decides the intervals is assumed: which estimator made the curve, the sampling
     rate and the record length all change the degrees of freedom, so all three are required.
     The result carries no data, so its noise classes come from the curve's slopes
-    (:func:`dynavar.confidence.alpha_from_slopes`) unless ``alpha=`` is given to the call.
+    (:func:`dynavar.classes.alpha_from_slopes`) unless ``alpha=`` is given to the call.
 
     Parameters
     ----------
