@@ -1,0 +1,85 @@
+"""Reading the files users have: delimited text (optionally gzip-compressed), ``.npy``, Parquet and
+the ``sensor_msgs/Imu`` topics of ROS 1 / ROS 2 bags.
+
+Every reader returns a :class:`Record`: one float array per axis on a uniform time grid, the
+sampling rate when the file carries time stamps, and the units that the format defines or the
+column names state (never a guessed one). Problems raise :class:`FileFormatError` (a
+``ValueError``) whose message names the file and, for text, the line and column.
+
+| format | how it is recognised | time | units |
+|---|---|---|---|
+| CSV, ``;`` with decimal commas, TSV, whitespace (``.gz`` too) | content | a column named ``t``, ``time``, ``timestamp``, ... | from the names: ``gx_dps``, ``w [rad s^-1]``, ``ax_mps2`` |
+| EuRoC / Kalibr CSV | ``#timestamp [ns],w_RS_S_x [rad s^-1],...`` (the ``#`` line is the header) | ``timestamp`` in ns | rad/s, m/s^2 (the format's) |
+| ``rostopic echo -p`` CSV | ``%time,field.header.seq,...`` | ``field.header.stamp`` (ns) | ``field.angular_velocity.*`` rad/s, ``field.linear_acceleration.*`` m/s^2 |
+| ``.npy`` | magic bytes, extension | none | none |
+| Parquet | magic bytes, extension | a time-named column, or an Arrow/pandas datetime column | from the names |
+| ROS 1 / ROS 2 bag | magic bytes, extension, ``metadata.yaml`` | header stamps | rad/s, m/s^2 (``sensor_msgs/Imu``) |
+
+Time columns may be in s, ms, us or ns, integers or floats, or datetimes; the unit comes from
+the name (``[ns]``, ``_ms``), else from the values (:func:`clock_seconds`). Stamps are put on
+their uniform grid (:func:`regrid`): jitter up to a quarter interval is absorbed, a missing
+sample becomes NaN, repeated or backward stamps are an error naming the row.
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+
+import numpy as np
+
+from .binary import read_bag, read_npy, read_parquet
+from .record import FileFormatError, Record, clock_seconds, fail, is_time_name, rate_from_times, regrid
+from .text import read_text
+
+for _public in (FileFormatError, Record):
+    _public.__module__ = __name__  # documented and shown as dynavar.io.Record, dynavar.io.FileFormatError
+
+def read(path, *, time_column=None, topic=None, time_unit=None, ignore_time=False) -> Record:
+    """Read `path` by its kind (extension, magic bytes).
+
+    Parameters
+    ----------
+    path : path-like
+    time_column : str, optional
+        The time column (default: one named t, time, timestamp, ..., or a datetime column).
+    topic : str, optional
+        ROS bag topic (default: the first ``sensor_msgs/Imu``).
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        Unit of the time column when its name does not say (see :func:`clock_seconds`).
+    ignore_time : bool, default False
+        Ignore the time column or stamps: the rows are taken as uniform samples (the caller
+        gives the rate).
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        fail(path, "no such file or directory")
+    if path.is_dir():
+        if (path / "metadata.yaml").exists():
+            return read_bag(path, topic, ignore_time)
+        fail(path, "is a directory (a ROS 2 bag directory needs its metadata.yaml)")
+    if path.stat().st_size == 0:
+        fail(path, "is empty")
+    with path.open("rb") as fh:
+        head = fh.read(16)
+    if head.startswith(b"\x93NUMPY") or path.suffix.lower() == ".npy":
+        return read_npy(path)
+    if head.startswith(b"PAR1") or path.suffix.lower() in (".parquet", ".pq"):
+        return read_parquet(path, time_column, time_unit, ignore_time)
+    if head.startswith(b"#ROSBAG") or path.suffix.lower() in (".bag", ".db3", ".mcap"):
+        return read_bag(path, topic, ignore_time)
+    return read_text(path, time_column, time_unit, ignore_time)
+
+
+def write_csv(path, columns: dict, header=True):
+    """Write columns as CSV (used by ``dynavar simulate``), 17 significant digits: every double
+    reads back exactly (an integrated angle or a large bias keeps its last bits)."""
+    names = list(columns)
+    arr = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    buf = io.StringIO()
+    np.savetxt(buf, arr, delimiter=",", header=",".join(names) if header else "", comments="", fmt="%.17g")
+    pathlib.Path(path).write_text(buf.getvalue())
+
+
+__all__ = ["Record", "FileFormatError", "read", "read_text", "read_npy", "read_parquet", "read_bag", "rate_from_times",
+           "regrid", "clock_seconds", "is_time_name", "write_csv"]
