@@ -1,0 +1,60 @@
+"""The package's structure: no import circle between its modules (deferred imports included),
+and no Python source file over 600 lines (docs/architecture.md)."""
+
+import ast
+import pathlib
+
+import dynavar
+
+PKG = pathlib.Path(dynavar.__file__).parent
+
+
+def _imports() -> dict:
+    graph = {}
+    for f in PKG.rglob("*.py"):
+        parts = list(f.relative_to(PKG).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        mod = ".".join(parts[:-1] if is_pkg else parts)
+        base = parts[:-1]  # the package the module is in
+        deps = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level >= 1:
+                parent = base[: len(base) - (node.level - 1)]
+                names = [node.module] if node.module else [a.name for a in node.names]
+                deps |= {".".join(parent + [n]) for n in names}
+        graph[mod] = deps
+    known = set(graph)
+
+    def resolve(d):
+        while d and d not in known:
+            d = d.rsplit(".", 1)[0] if "." in d else ""
+        return d
+
+    return {m: {resolve(d) for d in deps} - {m, "", "__init__"} for m, deps in graph.items()}
+
+
+def test_no_import_circle():
+    graph = _imports()
+    state = {}
+    circles = []
+
+    def visit(m, path):
+        state[m] = "open"
+        for d in sorted(graph.get(m, ())):
+            if d == "" or d not in graph:
+                continue
+            if state.get(d) == "open":
+                circles.append(path[path.index(d):] + [d])
+            elif d not in state:
+                visit(d, path + [d])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m and m not in state:
+            visit(m, [m])
+    assert not circles, circles
+
+
+def test_no_python_source_over_600_lines():
+    long = {str(f.relative_to(PKG)): n for f in PKG.rglob("*.py") if (n := len(f.read_text().splitlines())) > 600}
+    assert not long, long
