@@ -1,7 +1,7 @@
 //! Time per large-factor term (m >= 2^14), with the input in cache (3e5 samples) and out of it
 //! (1e7): the octave path at the large factors less the same call at m = 1 alone (the tile
 //! pass both make). Profiling aid; best of 5.
-use dynavar_core::{pyramid, Estimator};
+use dynavar_core::{octave, Estimator};
 use std::time::Instant;
 
 mod common;
@@ -26,10 +26,10 @@ fn main() {
         for est in [Estimator::Oadev, Estimator::Mdev] {
             let ms: Vec<usize> = ms.iter().copied().filter(|&m| m <= est.max_m(n + 1)).collect();
             let with = best(reps, || {
-                std::hint::black_box(pyramid::sums(&y, 0.5, est, &ms));
+                std::hint::black_box(octave::sums(&y, 0.5, est, &ms));
             });
             let without = best(reps, || {
-                std::hint::black_box(pyramid::sums(&y, 0.5, est, &[1]));
+                std::hint::black_box(octave::sums(&y, 0.5, est, &[1]));
             });
             let t = with - without;
             println!("n={n} {}: large factors {:.2} ms, {:.3} ns/term (wall)", est.name(), t * 1e3, t * 1e9 / terms as f64);

@@ -27,6 +27,7 @@ use crate::estimator::{evaluate as evaluate_static, variance_from, Estimator, Pr
 use crate::kernels::{d2_squares, d3_squares, total_reflected_fast, Points, SumN, CHUNK};
 use crate::schedule::Window;
 use crate::series::{chunk_run, DataType, Gaps, Series};
+use crate::par::{PerThread, Shared};
 use rayon::prelude::*;
 
 /// A surface: E epochs x T taus, row-major.
@@ -183,36 +184,6 @@ const G: usize = 128;
 const S: usize = 4;
 /// Term positions per tile of the gap-free path (a multiple of [`G`]).
 const TILE: usize = 1 << 14;
-
-/// A pointer for disjoint access from parallel tasks.
-#[derive(Clone, Copy)]
-struct Shared<T>(*mut T);
-// SAFETY: only used through `write`/`read`, whose callers touch disjoint elements.
-unsafe impl<T: Send> Send for Shared<T> {}
-unsafe impl<T: Send> Sync for Shared<T> {}
-
-impl<T: Copy> Shared<T> {
-    fn new(v: &mut [T]) -> Self {
-        Shared(v.as_mut_ptr())
-    }
-
-    /// # Safety
-    /// `i` lies inside the slice this was made from, and no other task touches element `i`
-    /// until the parallel section ends.
-    #[inline(always)]
-    unsafe fn write(self, i: usize, v: T) {
-        // SAFETY: guaranteed by the caller.
-        unsafe { self.0.add(i).write(v) }
-    }
-
-    /// # Safety
-    /// As for [`Shared::write`].
-    #[inline(always)]
-    unsafe fn read(self, i: usize) -> T {
-        // SAFETY: guaranteed by the caller.
-        unsafe { self.0.add(i).read() }
-    }
-}
 
 /// One tau's terms over a tile and its halo, with the partial sums of each block's sub-blocks.
 #[derive(Default)]
@@ -404,25 +375,6 @@ fn surface_arrays(e: usize, t: usize) -> Result<(Vec<f64>, Vec<u64>)> {
         other => other,
     };
     Ok((crate::alloc::zeroed(cells, &what).map_err(whole)?, crate::alloc::zeroed(cells, &what).map_err(whole)?))
-}
-
-/// One value per worker thread (and one for a caller outside the pool), each on its own cache
-/// lines: buffers made once per thread for a whole run, not once per task.
-struct PerThread<W>(Vec<Padded<std::sync::Mutex<W>>>);
-
-#[repr(align(128))]
-struct Padded<T>(T);
-
-impl<W> PerThread<W> {
-    fn new(init: impl Fn() -> W) -> Self {
-        PerThread((0..=rayon::current_num_threads()).map(|_| Padded(std::sync::Mutex::new(init()))).collect())
-    }
-
-    /// This thread's value (uncontended: no other thread uses its slot).
-    fn get(&self) -> std::sync::MutexGuard<'_, W> {
-        let slot = rayon::current_thread_index().map_or(self.0.len() - 1, |i| i.min(self.0.len() - 1));
-        self.0[slot].0.lock().unwrap_or_else(|p| p.into_inner())
-    }
 }
 
 /// Samples between the exact points kept by [`PointSource::Rates`].

@@ -275,7 +275,7 @@ fn in_range(s: &SumN) -> bool {
 
 /// The static estimator `est` on `data` (rate or angle samples at `rate` Hz) at the taus `spec`
 /// names. Gap-free rate data at power-of-two factors (the octave grid) take the block-sum path
-/// of [`crate::pyramid`], which needs no angle series; everything else (and any result of that
+/// of [`crate::octave`], which needs no angle series; everything else (and any result of that
 /// path that over- or underflowed) prepares the exact angle series, from the data scaled into a
 /// safe range by a power of two ([`crate::series::normalised`]: exact), and runs the kernels.
 /// The work stops with [`CoreError::Cancelled`] once `ctl` is cancelled.
@@ -292,15 +292,15 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
         let picks = data.len().div_ceil(stride);
         let offset = data.iter().step_by(stride).sum::<f64>() / picks.max(1) as f64;
         let total = est == Estimator::Totdev;
-        let fast = if max_m > 0 && offset.is_finite() && crate::pyramid::applicable(est, &ms) {
-            crate::pyramid::sums_ends(data, offset, est, &ms, total, ctl)
+        let fast = if max_m > 0 && offset.is_finite() && crate::octave::applicable(est, &ms) {
+            crate::octave::sums_ends(data, offset, est, &ms, total, ctl)
         } else {
             None
         };
         ctl.check()?;
         if let Some((sums, ends)) = fast {
             let sums: Vec<SumN> = if total {
-                let edges = crate::pyramid::total_edges_all(data, offset, &ms, ends, ctl);
+                let edges = crate::octave::total_edges_all(data, offset, &ms, ends, ctl);
                 sums.into_iter().zip(edges).map(|(s, r)| SumN { sum: s.sum + r.sum, n: s.n + r.n }).collect()
             } else {
                 sums

@@ -19,7 +19,7 @@ macro_rules! wide_fn {
         $vis fn $name($($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             {
-                if std::arch::is_x86_feature_detected!("avx2") {
+                if $crate::avx2() {
                     #[target_feature(enable = "avx2")]
                     #[allow(clippy::too_many_arguments)]
                     unsafe fn wide($($arg: $ty),*) -> $ret {
@@ -34,6 +34,20 @@ macro_rules! wide_fn {
     };
 }
 
+/// Whether the CPU has AVX2: the one run-time feature check of the crate, behind [`wide_fn!`]
+/// and the hand-written AVX2 loops of [`running`] (std caches the answer).
+#[inline]
+pub(crate) fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 pub mod alloc;
 pub mod control;
 pub mod dd;
@@ -43,7 +57,8 @@ pub mod estimator;
 pub mod kernels;
 pub mod moments;
 pub mod noise_id;
-pub mod pyramid;
+pub mod octave;
+mod par;
 pub mod running;
 pub mod schedule;
 pub mod series;

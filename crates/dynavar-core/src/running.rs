@@ -230,7 +230,7 @@ pub(crate) fn back_sums<I: Increments + ?Sized>(inc: &I, seg: usize, step: usize
     assert!(step >= seg && (step - seg) % 4 == 0 && (LANES - 1) * step <= inc.len(), "back sums of {seg}/{step} over {} increments", inc.len());
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::avx2() {
             // SAFETY: AVX2 is present, and every read lies below (LANES - 1) step <= inc.len()
             return unsafe { back_sums_avx2(inc, seg, step) };
         }
@@ -317,7 +317,7 @@ fn run_lanes<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, terms: usize, se
 fn lanes_fast<const DOUBLE: bool, I: Increments + ?Sized>(w: &I, seg: usize, readable: usize, d: &mut [f64; LANES], u: &mut [f64; LANES], sq: &mut [f64; LANES]) -> usize {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && seg > 0 {
+        if crate::avx2() && seg > 0 {
             // the last lane's step k reads up to (LANES - 1) seg + k + 3
             let room = readable.saturating_sub((LANES - 1) * seg).min(seg);
             let steps = room - room % 4;
