@@ -58,3 +58,16 @@ def test_no_import_circle():
 def test_no_python_source_over_600_lines():
     long = {str(f.relative_to(PKG)): n for f in PKG.rglob("*.py") if (n := len(f.read_text().splitlines())) > 600}
     assert not long, long
+
+
+def test_the_estimator_tables_come_from_the_core():
+    # one table (the core's SPECS): the names, long names and families Python uses are its rows,
+    # and the families are those of NIST SP 1065 (order, unmodified, overlapping, id order)
+    from dynavar import _core, classes, static
+
+    rows = _core.estimators()
+    assert static.ESTIMATORS == tuple(r[0] for r in rows) == ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev")
+    assert static._LONG_NAMES["mdev"] == "modified Allan deviation"
+    assert classes._FAMILY == {"adev": (2, True, False, 2), "oadev": (2, True, True, 2), "mdev": (2, False, True, 2),
+                               "tdev": (2, False, True, 2), "hdev": (3, True, False, 3), "ohdev": (3, True, True, 3),
+                               "totdev": (2, True, True, 2)}

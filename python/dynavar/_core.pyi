@@ -63,6 +63,9 @@ def schedule_adaptive(
 def auto_threshold(data: F64, data_type: str, max_window: int, span: tuple[int, int] | None = None) -> float: ...
 def tau_factors(rate: float, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None) -> U64: ...
 def max_m(estimator: str, n_points: int) -> int: ...
+def estimators() -> list[tuple[str, str, int, bool, bool, bool, bool]]:
+    """(name, long_name, order, overlapping, modified, total, scaled_by_tau) of each estimator."""
+
 def terms(estimator: str, n_points: int, m: int) -> int:
     """Number of terms the estimator averages at factor m on n_points points."""
 

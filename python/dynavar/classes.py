@@ -52,16 +52,10 @@ _TOTVAR_EDF = {0: (1.50, 0.0), -1: (1.17, 0.22), -2: (0.93, 0.36)}
 # TOTVAR bias a (E[TOTVAR] = AVAR (1 - a tau/T)).
 _TOTVAR_BIAS = {-1: 1.0 / (3.0 * math.log(2.0)), -2: 0.75}
 
-# estimator -> (d, F is m (unmodified), S is m (overlapping), dmax for noise id)
-_FAMILY = {
-    "adev": (2, True, False, 2),
-    "oadev": (2, True, True, 2),
-    "mdev": (2, False, True, 2),
-    "tdev": (2, False, True, 2),
-    "hdev": (3, True, False, 3),
-    "ohdev": (3, True, True, 3),
-    "totdev": (2, True, True, 2),
-}
+# estimator -> (difference order d, unmodified (F = m), overlapping (S = m), the largest
+# difference order of the noise identification), from the core's table of estimators
+_FAMILY = {name: (order, not modified, overlapping, order) for name, _, order, overlapping, modified, _, _ in _core.estimators()}
+
 
 def _sw(t: float, alpha: int) -> float:
     """Greenhall & Riley eq. (7)."""

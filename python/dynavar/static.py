@@ -17,17 +17,8 @@ from .classes import check_alpha, identify_noise, scale_devs, totvar_bias
 from .classes import edf as edf_of
 from .errors import InvalidArgumentError, TooShortError
 
-ESTIMATORS = ("adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev")
-
-_LONG_NAMES = {
-    "adev": "Allan deviation",
-    "oadev": "overlapping Allan deviation",
-    "mdev": "modified Allan deviation",
-    "tdev": "time deviation",
-    "hdev": "Hadamard deviation",
-    "ohdev": "overlapping Hadamard deviation",
-    "totdev": "total deviation",
-}
+ESTIMATORS = tuple(row[0] for row in _core.estimators())  # the core's table, in its order
+_LONG_NAMES = {row[0]: row[1] for row in _core.estimators()}
 
 
 @dataclass(repr=False)

@@ -35,6 +35,44 @@ pub enum Estimator {
     Totdev,
 }
 
+/// What an estimator is made of (NIST SP 1065, section 5): the order of its difference (2 for
+/// the Allan variances, 3 for the Hadamard), whether it takes a term at every position
+/// (overlapping) or every m-th, whether each term is an average of m differences first
+/// (modified), and whether its series is mirror-extended at both ends (total). TDEV is MDEV
+/// scaled by `tau / sqrt(3)` (`scaled_by_tau`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Family {
+    pub order: u32,
+    pub overlapping: bool,
+    pub modified: bool,
+    pub total: bool,
+    pub scaled_by_tau: bool,
+}
+
+/// One row per estimator: everything the rest of dynavar (the Python package too, through the
+/// binding's `estimators()`) needs to know about it besides its kernels.
+pub struct Spec {
+    pub estimator: Estimator,
+    pub name: &'static str,
+    pub long_name: &'static str,
+    pub family: Family,
+}
+
+const fn fam(order: u32, overlapping: bool, modified: bool, total: bool, scaled_by_tau: bool) -> Family {
+    Family { order, overlapping, modified, total, scaled_by_tau }
+}
+
+/// The estimators, in the order of [`Estimator::ALL`].
+pub const SPECS: [Spec; 7] = [
+    Spec { estimator: Estimator::Adev, name: "adev", long_name: "Allan deviation", family: fam(2, false, false, false, false) },
+    Spec { estimator: Estimator::Oadev, name: "oadev", long_name: "overlapping Allan deviation", family: fam(2, true, false, false, false) },
+    Spec { estimator: Estimator::Mdev, name: "mdev", long_name: "modified Allan deviation", family: fam(2, true, true, false, false) },
+    Spec { estimator: Estimator::Tdev, name: "tdev", long_name: "time deviation", family: fam(2, true, true, false, true) },
+    Spec { estimator: Estimator::Hdev, name: "hdev", long_name: "Hadamard deviation", family: fam(3, false, false, false, false) },
+    Spec { estimator: Estimator::Ohdev, name: "ohdev", long_name: "overlapping Hadamard deviation", family: fam(3, true, false, false, false) },
+    Spec { estimator: Estimator::Totdev, name: "totdev", long_name: "total deviation", family: fam(2, true, false, true, false) },
+];
+
 impl Estimator {
     pub const ALL: [Estimator; 7] = [
         Estimator::Adev,
@@ -46,61 +84,51 @@ impl Estimator {
         Estimator::Totdev,
     ];
 
+    /// This estimator's row of [`SPECS`].
+    pub fn spec(self) -> &'static Spec {
+        &SPECS[self as usize]
+    }
+
+    pub fn family(self) -> Family {
+        self.spec().family
+    }
+
     /// Parses the public names (`"adev"`, `"oadev"`, ...).
     pub fn parse(name: &str) -> Result<Self> {
-        Ok(match name {
-            "adev" => Estimator::Adev,
-            "oadev" => Estimator::Oadev,
-            "mdev" => Estimator::Mdev,
-            "tdev" => Estimator::Tdev,
-            "hdev" => Estimator::Hdev,
-            "ohdev" => Estimator::Ohdev,
-            "totdev" => Estimator::Totdev,
-            other => {
-                return Err(CoreError::invalid(
-                    "estimator",
-                    format!("{other:?}"),
-                    "is not one of 'adev', 'oadev', 'mdev', 'tdev', 'hdev', 'ohdev', 'totdev'",
-                ))
-            }
+        SPECS.iter().find(|s| s.name == name).map(|s| s.estimator).ok_or_else(|| {
+            let names: Vec<String> = SPECS.iter().map(|s| format!("'{}'", s.name)).collect();
+            CoreError::invalid("estimator", format!("{name:?}"), format!("is not one of {}", names.join(", ")))
         })
     }
 
     pub fn name(self) -> &'static str {
-        match self {
-            Estimator::Adev => "adev",
-            Estimator::Oadev => "oadev",
-            Estimator::Mdev => "mdev",
-            Estimator::Tdev => "tdev",
-            Estimator::Hdev => "hdev",
-            Estimator::Ohdev => "ohdev",
-            Estimator::Totdev => "totdev",
-        }
+        self.spec().name
     }
 
-    /// Whether the estimator needs the prefix sums of the angle points.
+    /// Whether the estimator needs the prefix sums of the angle points (the modified ones).
     pub fn needs_prefix(self) -> bool {
-        matches!(self, Estimator::Mdev | Estimator::Tdev)
+        self.family().modified
     }
 
-    /// Number of terms at factor `m` on N points without gaps (0 when m is out of range).
+    /// Number of terms at factor `m` on N points without gaps (0 when m is out of range): with
+    /// d the difference order, `N - d m` overlapping, `floor((N-1)/m) - (d-1)` every m-th,
+    /// `N + 1 - 3m` modified, `N - 2` total (for m up to N-1).
     pub fn terms(self, n: usize, m: usize) -> usize {
         if m == 0 || n == 0 {
             return 0;
         }
-        match self {
-            Estimator::Oadev => n.saturating_sub(2 * m),
-            Estimator::Adev => ((n - 1) / m).saturating_sub(1),
-            Estimator::Mdev | Estimator::Tdev => (n + 1).saturating_sub(3 * m),
-            Estimator::Ohdev => n.saturating_sub(3 * m),
-            Estimator::Hdev => ((n - 1) / m).saturating_sub(2),
-            Estimator::Totdev => {
-                if m <= n - 1 && n >= 3 {
-                    n - 2
-                } else {
-                    0
-                }
-            }
+        let f = self.family();
+        let d = f.order as usize;
+        if f.total {
+            return if m <= n - 1 && n >= 3 { n - 2 } else { 0 };
+        }
+        if f.modified {
+            return (n + 1).saturating_sub(3 * m);
+        }
+        if f.overlapping {
+            n.saturating_sub(d * m)
+        } else {
+            ((n - 1) / m).saturating_sub(d - 1)
         }
     }
 
@@ -110,18 +138,18 @@ impl Estimator {
         if n < 3 {
             return 0;
         }
-        match self {
-            Estimator::Oadev => (n - 2) / 2,
-            Estimator::Adev | Estimator::Mdev | Estimator::Tdev => (n - 1) / 3,
-            Estimator::Ohdev => (n - 2) / 3,
-            Estimator::Hdev => (n - 1) / 4,
-            Estimator::Totdev => {
-                if n >= 4 {
-                    n / 2
-                } else {
-                    0
-                }
-            }
+        let f = self.family();
+        let d = f.order as usize;
+        if f.total {
+            return if n >= 4 { n / 2 } else { 0 };
+        }
+        if f.modified {
+            return (n - 1) / 3;
+        }
+        if f.overlapping {
+            (n - 2) / d
+        } else {
+            (n - 1) / (d + 1)
         }
     }
 
@@ -341,6 +369,50 @@ pub fn compute_ctl(series: &Series, est: Estimator, spec: &TauSpec, ctl: &Contro
 
 #[cfg(test)]
 mod tests {
+    /// The term counts and largest factors written out per estimator (NIST SP 1065), against
+    /// which the family formulas are checked.
+    fn written_out(e: Estimator, n: usize, m: usize) -> (usize, usize) {
+        let terms = if m == 0 || n == 0 {
+            0
+        } else {
+            match e {
+                Estimator::Oadev => n.saturating_sub(2 * m),
+                Estimator::Adev => ((n - 1) / m).saturating_sub(1),
+                Estimator::Mdev | Estimator::Tdev => (n + 1).saturating_sub(3 * m),
+                Estimator::Ohdev => n.saturating_sub(3 * m),
+                Estimator::Hdev => ((n - 1) / m).saturating_sub(2),
+                Estimator::Totdev => if m <= n - 1 && n >= 3 { n - 2 } else { 0 },
+            }
+        };
+        let max = if n < 3 {
+            0
+        } else {
+            match e {
+                Estimator::Oadev => (n - 2) / 2,
+                Estimator::Adev | Estimator::Mdev | Estimator::Tdev => (n - 1) / 3,
+                Estimator::Ohdev => (n - 2) / 3,
+                Estimator::Hdev => (n - 1) / 4,
+                Estimator::Totdev => if n >= 4 { n / 2 } else { 0 },
+            }
+        };
+        (terms, max)
+    }
+
+    #[test]
+    fn the_family_table_gives_each_estimators_counts() {
+        for (i, e) in Estimator::ALL.iter().enumerate() {
+            assert_eq!(SPECS[i].estimator, *e);
+            assert_eq!(Estimator::parse(e.name()).unwrap(), *e);
+            for n in 0..160 {
+                assert_eq!(e.max_m(n), written_out(*e, n, 0).1, "{} n={n}", e.name());
+                for m in 0..=n + 1 {
+                    assert_eq!(e.terms(n, m), written_out(*e, n, m).0, "{} n={n} m={m}", e.name());
+                }
+            }
+        }
+        assert!(Estimator::parse("allan").is_err());
+    }
+
     use super::*;
     use crate::series::DataType;
     use crate::testutil::{lcg_normal, naive_d2, naive_mod, naive_tot};

@@ -328,6 +328,16 @@ fn max_m(py: Python<'_>, estimator: &str, n_points: usize) -> PyResult<usize> {
     run(py, || Ok(Estimator::parse(estimator)?.max_m(n_points)))
 }
 
+/// estimators() -> [(name, long_name, order, overlapping, modified, total, scaled_by_tau)]: the
+/// core's table of estimators, from which the Python package takes its own
+#[pyfunction]
+fn estimators() -> Vec<(&'static str, &'static str, u32, bool, bool, bool, bool)> {
+    dynavar_core::estimator::SPECS
+        .iter()
+        .map(|s| (s.name, s.long_name, s.family.order, s.family.overlapping, s.family.modified, s.family.total, s.family.scaled_by_tau))
+        .collect()
+}
+
 /// terms(estimator, n_points, m) -> int: the number of terms the estimator averages at factor m
 #[pyfunction]
 fn terms(py: Python<'_>, estimator: &str, n_points: usize, m: usize) -> PyResult<usize> {
@@ -437,6 +447,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(max_m, m)?)?;
     m.add_function(wrap_pyfunction!(terms, m)?)?;
+    m.add_function(wrap_pyfunction!(estimators, m)?)?;
     m.add_function(wrap_pyfunction!(dynamic_eval, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(set_memory_limit, m)?)?;
