@@ -6,7 +6,7 @@ import pytest
 import dynavar
 from conftest import DATA
 
-# NIST SP 1065, 1000-point set, tau = 1, 10, 100 s (ALGORITHMS.md section 7)
+# NIST SP 1065, 1000-point set, tau = 1, 10, 100 s (NIST SP 1065, the NBS14 1000-point set)
 NIST = {
     "adev": [2.922319e-01, 9.965736e-02, 3.897804e-02],
     "oadev": [2.922319e-01, 9.159953e-02, 3.241343e-02],

@@ -1,4 +1,4 @@
-"""Simulation with known truth: each noise term's AVAR against its closed form (ALGORITHMS.md
+"""Simulation with known truth: each noise term's AVAR against its closed form (docs/algorithms.md
 section 5), the humps of the Markov and sinusoid terms, reproducibility, the paper's scenarios."""
 
 import math

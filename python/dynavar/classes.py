@@ -6,7 +6,7 @@ statistics behind every confidence interval, with no result object (results call
 * EDF of the Allan and Hadamard families follows Greenhall and Riley, "Uncertainty of
   stability variances based on finite differences", 35th PTTI Meeting (2003), the algorithm
   Stable32 uses: equations (7)-(10) of that paper with its Tables 1-3 for large M.
-* EDF of TOTVAR: ``b T/tau - c`` (NIST SP 1065 Table 11; ALGORITHMS.md section 2).
+* EDF of TOTVAR: ``b T/tau - c`` (NIST SP 1065 Table 11; docs/algorithms.md section 2).
 * Intervals: ``var * edf / chi2.ppf((1 +- p)/2, edf)``.
 """
 

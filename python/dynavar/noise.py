@@ -1,6 +1,6 @@
 """IEEE Std 952 noise coefficients from Allan-family deviations.
 
-Model (IEEE Std 952-1997, Annex C; ALGORITHMS.md section 4), with tau in seconds:
+Model (IEEE Std 952-1997, Annex C; docs/algorithms.md section 4), with tau in seconds:
 
     AVAR(tau) = 3 Q^2/tau^2 + N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2
 

@@ -1,4 +1,4 @@
-"""Simulated gyro records with known truth (ALGORITHMS.md section 5).
+"""Simulated gyro records with known truth (docs/algorithms.md section 5).
 
 Each generator runs in the compiled core (seeded, reproducible, parallel). Coefficients are given
 in the report units of :mod:`dynavar.units` (Q in urad, N in deg/sqrt(h), B in deg/h, K in

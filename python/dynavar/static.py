@@ -2,7 +2,7 @@
 
 All seven share one code path (:func:`_static`): convert the arguments, call the compiled core
 once, wrap the arrays. The formulas are in ``crates/dynavar-core/src/estimator.rs`` and in
-ALGORITHMS.md section 2 (NIST SP 1065 definitions).
+docs/algorithms.md section 2 (NIST SP 1065 definitions).
 """
 
 from __future__ import annotations
@@ -215,7 +215,7 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
     bias_correction : bool, default False
         Divide TOTVAR by its bias ``1 - a tau/T`` for the noise type identified at each tau
         (``a = 0`` for PM noises and white FM, ``1/(3 ln 2)`` for flicker FM, 0.75 for
-        random-walk FM; ALGORITHMS.md section 2), as Stable32 reports it.
+        random-walk FM; docs/algorithms.md section 2), as Stable32 reports it.
 
     Returns
     -------

@@ -11,7 +11,7 @@ with time in seconds: Q [U s], N [U s^0.5], B [U], K [U s^-0.5], R [U s^-1], so 
 ``AVAR(tau) = 3 Q^2/tau^2 + N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2`` with tau in
 seconds (IEEE Std 952-1997, Annex C).
 
-Report units (ALGORITHMS.md section 4):
+Report units (docs/algorithms.md section 4):
 
 * angular rate (deg/h, deg/s, rad/s): Q in microradians, N in deg/sqrt(h), B in deg/h, K in
   deg/h^1.5, R in deg/h^2: with the rate in deg/h and tau in s, ``N[deg/sqrt(h)] =

@@ -1,4 +1,4 @@
-//! The static Allan-family estimators (NIST SP 1065 definitions, ALGORITHMS.md section 2).
+//! The static Allan-family estimators (NIST SP 1065 definitions, docs/algorithms.md section 2).
 //!
 //! With N angle points (in rate x samples, so `tau0` drops out; see [`crate::series`]):
 //!

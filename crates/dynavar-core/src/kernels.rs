@@ -244,7 +244,7 @@ pub fn hadamard_range(x: Points<'_>, gaps: &Gaps, m: usize, stride: usize, span:
     })
 }
 
-/// A point of the total variance's extended series (ALGORITHMS.md section 2), 0-based in a record
+/// A point of the total variance's extended series (docs/algorithms.md section 2), 0-based in a record
 /// of `n` points: `x*_{-j} = 2 x_0 - x_j`, `x*_{n-1+j} = 2 x_{n-1} - x_{n-1-j}`, as a list of
 /// `(coefficient, original point)`.
 #[inline]

@@ -145,7 +145,7 @@ impl Increments for [f64] {
 
 /// The increments `w_j = (a_j - b_j) + (c_j - b_j)` of the Allan term at a large factor
 /// (`a`, `b`, `c` the rates at `i + 2m`, `i + m`, `i`) and of the mirror-image TOTVAR terms
-/// (ALGORITHMS.md section 2 in rate form), from three equally long streams, each read forwards
+/// (docs/algorithms.md section 2 in rate form), from three equally long streams, each read forwards
 /// or, with its flag set, backwards (`a_j = a[len - 1 - j]`). Each difference is of two rates
 /// that are within a factor of two of each other under a bias, hence exact (Sterbenz), so no
 /// offset needs removing.

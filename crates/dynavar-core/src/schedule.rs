@@ -96,7 +96,7 @@ pub struct Adaptive {
 
 impl Adaptive {
     /// Default window step: moves the window across `[min, max]` within `min/2` samples when
-    /// `K - k = 1`, i.e. `2 hop (max - min) / min` (ALGORITHMS.md section 3).
+    /// `K - k = 1`, i.e. `2 hop (max - min) / min` (docs/algorithms.md section 3).
     pub fn default_step(min_window: usize, max_window: usize, hop: usize) -> f64 {
         2.0 * hop as f64 * (max_window - min_window) as f64 / min_window as f64
     }

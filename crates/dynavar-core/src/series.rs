@@ -1,6 +1,6 @@
 //! Input conversion: rate or angle samples to the angle series every kernel works on.
 //!
-//! Rate data `y_1..y_M` become `N = M + 1` angle points (ALGORITHMS.md section 1)
+//! Rate data `y_1..y_M` become `N = M + 1` angle points (docs/algorithms.md section 1)
 //!
 //! `x_0 = 0`, `x_k = x_{k-1} + (y_k - mean(y))`,
 //!

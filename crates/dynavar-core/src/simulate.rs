@@ -1,4 +1,4 @@
-//! Noise generators with known Allan variance (ALGORITHMS.md section 5), seeded and
+//! Noise generators with known Allan variance (docs/algorithms.md section 5), seeded and
 //! reproducible whatever the number of threads: samples come in blocks of 2^16, and block b
 //! draws from its own stream seeded by SplitMix64 of (seed, b).
 //!

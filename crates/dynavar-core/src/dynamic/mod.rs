@@ -1,6 +1,6 @@
 //! The dynamic engine: a static estimator evaluated on every window of a schedule.
 //!
-//! **Fast path** (ALGORITHMS.md section 3). For one averaging factor m, every estimator's
+//! **Fast path** (docs/algorithms.md section 3). For one averaging factor m, every estimator's
 //! numerator is a sum of per-position terms `t_i` (`d2(i,m)^2`, `d3(i,m)^2`, or `d3` of the
 //! prefix sums for MVAR), so with the prefix sums `Q[j] = sum_{i<j} t_i` the numerator of any
 //! window is `Q[b] - Q[a]`: O(1) per epoch and tau whatever the window length and hop. On

@@ -38,7 +38,7 @@ pub(super) fn end_prefix(y: &[f64], mean: f64, left: bool, max_m: usize) -> Vec<
 }
 
 /// The three streams of the reflected increments `z_{i+m} - 2 z_i + z_{m-1-i}` at one end
-/// (ALGORITHMS.md section 2 in rate form; `z` counted from the end in question) for the `r`
+/// (docs/algorithms.md section 2 in rate form; `z` counted from the end in question) for the `r`
 /// positions from `i0`, as slices of `y`: at the left end the third runs backwards through `y`
 /// ([`Three`]`<false, false, true>`), at the right end (`z_q = y[n-1-q]`) the first two
 /// (`<true, true, false>`).
@@ -99,7 +99,7 @@ pub(super) fn lane_starts<I: Increments + ?Sized>(on_grid: impl Fn(usize) -> Dd,
     })
 }
 
-/// The reflected parts of TOTVAR at the factors `ms` (both ends, ALGORITHMS.md section 2), with
+/// The reflected parts of TOTVAR at the factors `ms` (both ends, docs/algorithms.md section 2), with
 /// their term counts `2(m-1)`. With `C(k) = z_0 + ... + z_{k-1}` counted from one end, the term
 /// centred on point i (1 <= i <= m-1) is `C(i+m) - 2 C(i) - C(m-i)`. The terms run in blocks of
 /// BLOCK positions, in parallel; each block starts from exact fine block sums (or, for
