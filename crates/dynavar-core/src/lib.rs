@@ -58,6 +58,7 @@ pub mod kernels;
 pub mod moments;
 pub mod noise_id;
 pub mod octave;
+pub mod plan;
 mod par;
 pub mod running;
 pub mod schedule;
@@ -68,6 +69,7 @@ mod testutil;
 
 pub use control::Control;
 pub use error::{CoreError, Result};
-pub use estimator::{compute, compute_data, Estimator, Prepared, StaticOutput};
+pub use estimator::{Estimator, Family, Prepared};
+pub use plan::{compute, compute_data, StaticOutput};
 pub use series::{DataType, Series};
 pub use taus::TauSpec;

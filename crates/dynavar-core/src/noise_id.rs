@@ -323,7 +323,7 @@ fn b1_id(data: &[f64], rate: f64, dt: DataType, z: &[f64], angle: bool, m: usize
             let r_wpm = 1.0 / mf;
             let r_fpm = (3.0 * (256.0f64 / 27.0).ln() / (8.0 * pi2)) / ((1.038 + 3.0 * (std::f64::consts::PI * mf).ln()) / (4.0 * pi2));
             let at = |est| -> crate::Result<f64> {
-                let out = crate::estimator::compute_data(data, rate, dt, est, &TauSpec::Seconds(vec![m as f64 / rate]), Control::none())?;
+                let out = crate::plan::compute_data(data, rate, dt, est, &TauSpec::Seconds(vec![m as f64 / rate]), Control::none())?;
                 Ok(out.m.iter().position(|&k| k == m).map(|i| out.devs[i] * out.devs[i]).unwrap_or(f64::NAN))
             };
             let rn = at(Estimator::Mdev)? / at(Estimator::Oadev)?;

@@ -23,7 +23,8 @@
 use crate::dd::{two_sum, Dd};
 use crate::control::Control;
 use crate::error::{CoreError, Result};
-use crate::estimator::{evaluate as evaluate_static, variance_from, Estimator, Prepared};
+use crate::estimator::{variance_from, Estimator, Prepared};
+use crate::plan::evaluate as evaluate_static;
 use crate::kernels::{d2_squares, d3_squares, total_reflected_fast, Points, SumN, CHUNK};
 use crate::schedule::Window;
 use crate::series::{chunk_run, DataType, Gaps, Series};
