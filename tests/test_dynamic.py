@@ -247,3 +247,23 @@ def test_default_windows_follow_the_documented_rule():
     assert (k.params["min_window"], k.params["max_window"]) == (3000, 3000)
     k = dynavar.kdtvar(y, rate=10.0, max_window=400, threshold=3.3)
     assert (k.params["min_window"], k.params["max_window"]) == (400, 400)
+
+
+def test_schedule_parameters_are_typed_and_read_as_a_mapping():
+    y = np.random.default_rng(4).standard_normal(20_000)
+    k = dynavar.kdtvar(y, min_window=1000, max_window=4000, threshold=3.2)
+    p = k.params
+    assert isinstance(p, dynavar.dynamic.ScheduleParams)
+    # attributes with their resolved defaults; None where a parameter does not apply
+    assert (p.method, p.min_window, p.max_window, p.threshold, p.threshold_arg) == ("kdtvar", 1000, 4000, 3.2, 3.2)
+    assert p.hop == max(1, 1000 // 20) and p.window is None and p.bias_alpha is None
+    # the mapping view holds exactly the parameters that apply
+    assert dict(p) == {"method": "kdtvar", "hop": p.hop, "min_window": 1000, "max_window": 4000,
+                       "window_step": p.window_step, "threshold": 3.2, "threshold_arg": 3.2, "initial_window": 4000}
+    assert "window" not in p and p["hop"] == p.hop
+    with pytest.raises(KeyError):
+        p["window"]
+    d = dynavar.davar(y, window=2000)
+    assert dict(d.params) == {"method": "davar", "hop": d.params.hop, "window": 2000}
+    t = dynavar.kdtvar(y, min_window=1000, max_window=4000, estimator="totdev", bias_correction=True)
+    assert t.params.bias_alpha == t.alpha.tolist()

@@ -10,7 +10,8 @@ engine in the core makes an epoch cost O(1) per tau (O(length) for TOTVAR), what
 from __future__ import annotations
 
 import numbers
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -44,6 +45,58 @@ def _estimator(name) -> str:
     return name
 
 
+@dataclass
+class ScheduleParams(Mapping):
+    """The parameters a dynamic schedule was made with, as used (defaults resolved).
+
+    Attributes
+    ----------
+    method : {"davar", "kdtvar"}
+    hop : int
+        Samples between the centres of consecutive windows.
+    window : int or None
+        DAVAR's window length in samples.
+    min_window, max_window, initial_window : int or None
+        K-DTVAR's window bounds and first window, in samples.
+    window_step : float or None
+        K-DTVAR's samples of window per unit of kurtosis.
+    threshold : float or None
+        K-DTVAR's kurtosis threshold as used; ``threshold_arg`` is what was given (a number or
+        "auto").
+    bias_alpha : list of int or None
+        Noise classes of the TOTVAR bias correction, when it was applied.
+
+    It also reads as a mapping of the parameters that apply (``params["hop"]``,
+    ``dict(params)``), the form summary.json and the report write.
+    """
+
+    method: str
+    hop: int
+    window: int | None = None
+    min_window: int | None = None
+    max_window: int | None = None
+    window_step: float | None = None
+    threshold: float | None = None
+    threshold_arg: object = None
+    initial_window: int | None = None
+    bias_alpha: list | None = None
+
+    def _present(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+    def __getitem__(self, key):
+        present = self._present()
+        if key not in present:
+            raise KeyError(key)
+        return present[key]
+
+    def __iter__(self):
+        return iter(self._present())
+
+    def __len__(self):
+        return len(self._present())
+
+
 @dataclass(repr=False)
 class DynamicResult:
     """A dynamic deviation surface over epochs and averaging times.
@@ -73,7 +126,7 @@ class DynamicResult:
         Sampling rate in Hz.
     data_type : str
         ``"freq"`` (rate) or ``"phase"`` (angle).
-    params : dict
+    params : ScheduleParams
         The schedule's parameters as used (method, windows, hop, threshold, window_step).
     """
 
@@ -87,7 +140,7 @@ class DynamicResult:
     estimator: str
     rate: float
     data_type: str
-    params: dict = field(default_factory=dict)
+    params: ScheduleParams = field(default_factory=lambda: ScheduleParams("custom", 1))
     bias_corrected: bool = False
     _data: np.ndarray | None = field(default=None, repr=False)
     _kurtosis: np.ndarray | None = field(default=None, repr=False)
@@ -230,7 +283,7 @@ def _run(arr, rate, dt, estimator, start, length, kurt, taus, max_window, params
         bias = np.array([totvar_bias(alpha, t, Te) for Te in T])
         res.devs = scale_devs(res.devs, 1.0 / np.sqrt(bias))
         res.bias_corrected = True
-        res.params["bias_alpha"] = alpha.tolist()
+        res.params.bias_alpha = alpha.tolist()
     return res
 
 
@@ -272,7 +325,7 @@ def davar(data, rate=1.0, data_type="freq", *, window=None, hop=None, estimator=
     est = _estimator(estimator)
     # the kurtosis of fixed windows is only computed when asked for (DynamicResult.kurtosis)
     start, length = _core.fixed_windows_of(len(arr), window, hop)
-    params = {"method": "davar", "window": window, "hop": hop}
+    params = ScheduleParams(method="davar", hop=hop, window=window)
     return _run(arr, r, dt, est, start, length, None, taus, window, params, progress)
 
 
@@ -376,14 +429,6 @@ def kdtvar(
     else:
         k = float(threshold)
     start, length, kurt = _core.schedule_adaptive(arr, dt, lo, hi, step, k, init, hop)
-    params = {
-        "method": "kdtvar",
-        "min_window": lo,
-        "max_window": hi,
-        "window_step": step,
-        "threshold": k,
-        "threshold_arg": threshold,
-        "initial_window": init,
-        "hop": hop,
-    }
+    params = ScheduleParams(method="kdtvar", hop=hop, min_window=lo, max_window=hi, window_step=step, threshold=k,
+                            threshold_arg=threshold, initial_window=init)
     return _run(arr, r, dt, est, start, length, kurt, taus, hi, params, progress, bias_correction)

@@ -5,6 +5,7 @@ and the package version."""
 from __future__ import annotations
 
 import base64
+from collections.abc import Mapping
 import datetime
 import html
 import pathlib
@@ -192,7 +193,7 @@ def render(results, record, rate, opts, figures, fig_dir, sampling=None) -> str:
             params[f"{a.name} schedule"] = a.dynamic.params
     rows = []
     for k, v in params.items():
-        items = v.items() if isinstance(v, dict) else [("", v)]
+        items = v.items() if isinstance(v, Mapping) else [("", v)]
         for sub, val in items:
             if val is None or (isinstance(val, (list, tuple)) and not val):
                 continue
