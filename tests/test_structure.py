@@ -1,5 +1,6 @@
-"""The package's structure: no import circle between its modules (deferred imports included),
-and no Python source file over 600 lines (docs/architecture.md)."""
+"""The project's structure: no import circle between the package's modules (deferred imports
+included), no Python or Rust source file over 600 lines, one table of estimators
+(docs/architecture.md)."""
 
 import ast
 import pathlib
@@ -71,3 +72,11 @@ def test_the_estimator_tables_come_from_the_core():
     assert classes._FAMILY == {"adev": (2, True, False, 2), "oadev": (2, True, True, 2), "mdev": (2, False, True, 2),
                                "tdev": (2, False, True, 2), "hdev": (3, True, False, 3), "ohdev": (3, True, True, 3),
                                "totdev": (2, True, True, 2)}
+
+
+def test_no_rust_source_over_600_lines():
+    crates = pathlib.Path(__file__).resolve().parents[1] / "crates"
+    files = [f for f in crates.rglob("*.rs") if "target" not in f.parts]
+    assert files, "the crates are beside the tests"
+    long = {str(f.relative_to(crates)): n for f in files if (n := len(f.read_text().splitlines())) > 600}
+    assert not long, long
