@@ -102,6 +102,20 @@ impl Estimator {
         self.spec().name
     }
 
+    /// The overlapping estimator whose terms this one's interior sums: itself when overlapping
+    /// and not total; OADEV for AVAR and TOTVAR, OHDEV for HVAR (same order, same modification).
+    pub fn overlapping_interior(self) -> Estimator {
+        let f = self.family();
+        SPECS
+            .iter()
+            .find(|s| {
+                let g = s.family;
+                g.overlapping && !g.total && g.order == f.order && g.modified == f.modified && g.scaled_by_tau == f.scaled_by_tau
+            })
+            .map(|s| s.estimator)
+            .expect("every family has an overlapping member")
+    }
+
     /// Whether the estimator needs the prefix sums of the angle points (the modified ones).
     pub fn needs_prefix(self) -> bool {
         self.family().modified
@@ -181,17 +195,20 @@ impl<'a> Prepared<'a> {
     pub fn sum(&self, est: Estimator, m: usize) -> SumN {
         let x = self.points();
         let g = &self.series.gaps;
-        match est {
-            Estimator::Oadev => allan_sum(x, g, m, 1),
-            Estimator::Adev => allan_sum(x, g, m, m),
-            Estimator::Ohdev => hadamard_sum(x, g, m, 1, false),
-            Estimator::Hdev => hadamard_sum(x, g, m, m, false),
-            Estimator::Mdev | Estimator::Tdev => hadamard_sum(self.prefix_points(), g, m, 1, true),
-            Estimator::Totdev => {
-                let inner = allan_sum(x, g, m, 1);
-                let refl = total_reflected_sum(x, g, m);
-                SumN { sum: inner.sum + refl.sum, n: inner.n + refl.n }
-            }
+        let f = est.family();
+        let stride = if f.overlapping { 1 } else { m };
+        let inner = if f.modified {
+            hadamard_sum(self.prefix_points(), g, m, 1, true) // third differences of the prefix sums
+        } else if f.order == 3 {
+            hadamard_sum(x, g, m, stride, false)
+        } else {
+            allan_sum(x, g, m, stride)
+        };
+        if f.total {
+            let refl = total_reflected_sum(x, g, m);
+            SumN { sum: inner.sum + refl.sum, n: inner.n + refl.n }
+        } else {
+            inner
         }
     }
 
@@ -208,15 +225,17 @@ pub fn variance_from(est: Estimator, m: usize, tau0: f64, unit2: f64, s: SumN) -
     }
     let mf = m as f64;
     let n = s.n as f64;
-    match est {
-        Estimator::Oadev | Estimator::Adev | Estimator::Totdev => unit2 * s.sum / (2.0 * mf * mf * n),
-        Estimator::Ohdev | Estimator::Hdev => unit2 * s.sum / (6.0 * mf * mf * n),
-        Estimator::Mdev => unit2 * s.sum / (2.0 * mf.powi(4) * n),
-        Estimator::Tdev => {
+    let f = est.family();
+    if f.modified {
+        if f.scaled_by_tau {
+            // TVAR = tau^2 MVAR / 3
             let tau = mf * tau0;
-            tau * tau * unit2 * s.sum / (2.0 * mf.powi(4) * n) / 3.0
+            return tau * tau * unit2 * s.sum / (2.0 * mf.powi(4) * n) / 3.0;
         }
+        return unit2 * s.sum / (2.0 * mf.powi(4) * n);
     }
+    let norm = if f.order == 3 { 6.0 } else { 2.0 };
+    unit2 * s.sum / (norm * mf * mf * n)
 }
 
 #[cfg(test)]
@@ -265,6 +284,9 @@ mod tests {
             }
         }
         assert!(Estimator::parse("allan").is_err());
+        use Estimator::*;
+        let interiors: Vec<Estimator> = Estimator::ALL.iter().map(|e| e.overlapping_interior()).collect();
+        assert_eq!(interiors, vec![Oadev, Oadev, Mdev, Tdev, Ohdev, Ohdev, Oadev]);
     }
 
 }

@@ -109,7 +109,7 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
         let stride = (data.len() / 4096).max(1);
         let picks = data.len().div_ceil(stride);
         let offset = data.iter().step_by(stride).sum::<f64>() / picks.max(1) as f64;
-        let total = est == Estimator::Totdev;
+        let total = est.family().total;
         let fast = if max_m > 0 && offset.is_finite() && crate::octave::applicable(est, &ms) {
             crate::octave::sums_ends(data, offset, est, &ms, total, ctl)
         } else {

@@ -141,9 +141,10 @@ fn surface_arrays(e: usize, t: usize) -> Result<(Vec<f64>, Vec<u64>)> {
 }
 /// Interior terms of a record of `n` points at factor `m`.
 fn interior_terms(est: Estimator, n: usize, m: usize) -> usize {
-    match est {
-        Estimator::Totdev => n.saturating_sub(2 * m),
-        other => other.terms(n, m),
+    if est.family().total {
+        n.saturating_sub(2 * m) // the Allan terms inside the record
+    } else {
+        est.terms(n, m)
     }
 }
 
@@ -191,7 +192,7 @@ pub fn evaluate_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: 
 
 #[allow(clippy::too_many_arguments)]
 fn evaluate_scanned(data: &[f64], tau0: f64, scan: crate::series::Scan, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], ctl: &Control) -> Result<DynamicOutput> {
-    if scan.nan == 0 && matches!(est, Estimator::Oadev | Estimator::Ohdev) {
+    if scan.nan == 0 && est.overlapping_interior() == est && !est.family().modified {
         check_windows(windows, data.len())?;
         let (src, npts, unit2) = match dt {
             DataType::Rate => (PointSource::rates(data, scan.mean), data.len() + 1, 1.0),
@@ -232,10 +233,10 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
     let (x, third, span) = term_source(est, &prep);
     let gaps = &series.gaps;
     // TOTVAR's mirror terms run along the rates (one array of the record's length)
-    let want_rates = est == Estimator::Totdev && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M);
+    let want_rates = est.family().total && gaps.is_none() && ms.iter().any(|&m| m >= crate::kernels::RUNNING_MIN_M);
     let derived = (want_rates && raw.is_none()).then(|| crate::kernels::rates(prep.points()));
     let rates: Option<&[f64]> = if !want_rates { None } else { raw.or(derived.as_deref()) };
-    let strided = matches!(est, Estimator::Adev | Estimator::Hdev);
+    let strided = !est.family().overlapping;
     if gaps.is_none() && !strided {
         let rec = Record { npts: series.len(), data_type: series.data_type, tau0: series.tau0, unit2: series.unit2, mirror: Some((prep.points(), rates, gaps)) };
         surface_gap_free(&rec, &PointSource::Series(x), est, ms, windows, ctl, &mut devs, &mut ns)?;
@@ -249,11 +250,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
         let stride = if strided { m } else { 1 };
         // the prefix runs over every term position: TOTVAR's interior terms are the Allan terms,
         // and the strided estimators chain the positions of each residue class
-        let prefix_est = match est {
-            Estimator::Totdev | Estimator::Adev => Estimator::Oadev,
-            Estimator::Hdev => Estimator::Ohdev,
-            other => other,
-        };
+        let prefix_est = est.overlapping_interior();
         let n_terms = prefix_est.terms(series.len(), m);
         if n_terms == 0 {
             for row in devs.chunks_mut(t) {
@@ -287,7 +284,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
                     }
                     let (a, b) = ranges[ei];
                     let mut s = pre.range(a, b - a);
-                    if matches!(est, Estimator::Totdev) {
+                    if est.family().total {
                         let r = total_reflected_fast(prep.points(), rates, gaps, p0, nw, m);
                         s = SumN { sum: s.sum + r.sum, n: s.n + r.n };
                     }

@@ -41,10 +41,11 @@ impl TermPrefix {
 
 /// Which terms an estimator sums, for factor m: (points, stride, third difference?, span rule?).
 pub(super) fn term_source<'a>(est: Estimator, prep: &'a Prepared<'a>) -> (Points<'a>, bool, bool) {
-    match est {
-        Estimator::Oadev | Estimator::Adev | Estimator::Totdev => (prep.points(), false, false),
-        Estimator::Ohdev | Estimator::Hdev => (prep.points(), true, false),
-        Estimator::Mdev | Estimator::Tdev => (prep.prefix_points(), true, true),
+    let f = est.family();
+    if f.modified {
+        (prep.prefix_points(), true, true) // third differences of the prefix sums
+    } else {
+        (prep.points(), f.order == 3, false)
     }
 }
 

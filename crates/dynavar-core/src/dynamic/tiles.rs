@@ -104,11 +104,12 @@ wide_fn!(pub(super) sub_blocks = sub_blocks_body(t: &[f64], upto: &mut [f64], fr
 /// How many points before the end of the window its last interior term starts:
 /// `interior(n, m) = n - interior_shift(m)` for every window long enough for `m`.
 pub(super) fn interior_shift(est: Estimator, m: usize) -> usize {
-    match est {
-        Estimator::Oadev | Estimator::Totdev => 2 * m,
-        Estimator::Ohdev => 3 * m,
-        Estimator::Mdev | Estimator::Tdev => 3 * m - 1,
-        Estimator::Adev | Estimator::Hdev => unreachable!("strided estimators take the prefix path"),
+    let f = est.family();
+    assert!(f.overlapping, "strided estimators take the prefix path");
+    if f.modified {
+        3 * m - 1
+    } else {
+        f.order as usize * m
     }
 }
 
@@ -141,7 +142,7 @@ pub(super) fn surface_gap_free(
     devs: &mut [f64],
     ns: &mut [u64],
 ) -> Result<()> {
-    let third = matches!(est, Estimator::Ohdev | Estimator::Mdev | Estimator::Tdev);
+    let third = est.family().order == 3 || est.family().modified;
     let (t, dt, ne) = (ms.len(), rec.data_type, windows.len());
     let n_terms: Vec<usize> = ms.iter().map(|&m| interior_terms(est, rec.npts, m)).collect();
     let shift: Vec<usize> = ms.iter().map(|&m| interior_shift(est, m)).collect();
@@ -284,7 +285,7 @@ pub(super) fn surface_gap_free(
     });
     // variance = scale * sum / n
     let scale: Vec<f64> = ms.iter().map(|&m| variance_from(est, m, rec.tau0, rec.unit2, SumN { sum: 1.0, n: 1 })).collect();
-    let mirror = if est == Estimator::Totdev { rec.mirror } else { None };
+    let mirror = if est.family().total { rec.mirror } else { None };
     let row = |e: usize| {
         let s = span(e);
         let (p0, nw) = (s.0, s.1 - s.0);

@@ -54,7 +54,7 @@ const HALO: usize = 1 << 15;
 
 /// Whether the block-sum engine can evaluate `est` at `ms` on data without gaps.
 pub fn applicable(est: Estimator, ms: &[usize]) -> bool {
-    matches!(est, Estimator::Oadev | Estimator::Mdev | Estimator::Tdev | Estimator::Ohdev | Estimator::Totdev)
+    est.family().overlapping // the strided estimators take the exact kernels
         && !ms.is_empty()
         && ms.iter().all(|m| m.is_power_of_two())
 }
@@ -67,10 +67,13 @@ enum Kind {
 }
 
 fn kind(est: Estimator) -> Kind {
-    match est {
-        Estimator::Oadev | Estimator::Totdev => Kind::Allan,
-        Estimator::Ohdev => Kind::Hadamard,
-        _ => Kind::Modified,
+    let f = est.family();
+    if f.modified {
+        Kind::Modified
+    } else if f.order == 3 {
+        Kind::Hadamard
+    } else {
+        Kind::Allan // OADEV, and TOTDEV's interior
     }
 }
 
