@@ -226,16 +226,15 @@ pub fn variance_from(est: Estimator, m: usize, tau0: f64, unit2: f64, s: SumN) -
     let mf = m as f64;
     let n = s.n as f64;
     let f = est.family();
-    if f.modified {
-        if f.scaled_by_tau {
-            // TVAR = tau^2 MVAR / 3
-            let tau = mf * tau0;
-            return tau * tau * unit2 * s.sum / (2.0 * mf.powi(4) * n) / 3.0;
-        }
-        return unit2 * s.sum / (2.0 * mf.powi(4) * n);
+    // the denominators: 2 m^4 n (modified: m differences averaged, squared), else 2 m^2 n for
+    // second differences and 6 m^2 n for third
+    let den = if f.modified { 2.0 * mf.powi(4) * n } else { (if f.order == 3 { 6.0 } else { 2.0 }) * mf * mf * n };
+    if f.scaled_by_tau {
+        // TVAR = tau^2 MVAR / 3 (the time deviation)
+        let tau = mf * tau0;
+        return tau * tau * unit2 * s.sum / den / 3.0;
     }
-    let norm = if f.order == 3 { 6.0 } else { 2.0 };
-    unit2 * s.sum / (norm * mf * mf * n)
+    unit2 * s.sum / den
 }
 
 #[cfg(test)]
