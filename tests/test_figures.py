@@ -59,7 +59,7 @@ def test_normalised_view_is_the_ratio_to_the_whole_record(run):
     norm = mesh.norm
     assert norm.vmin == pytest.approx(1 / norm.vmax)
     plots.pyplot().close(fig)
-    with pytest.raises(ValueError, match="taus"):
+    with pytest.raises(dynavar.InvalidArgumentError, match="taus"):
         plots.heatmap(r, a.units, reference=a.static)  # other taus: refused, not misdrawn
 
 

@@ -76,7 +76,9 @@ def heatmap(r, unit: str, title: str = "", reference=None, time_unit=None):
     if reference is not None:
         ref = np.asarray(reference.devs, dtype=float)
         if ref.shape != r.taus.shape or not np.allclose(reference.taus, r.taus, rtol=1e-9):
-            raise ValueError("reference must hold the surface's taus")
+            from .errors import InvalidArgumentError
+
+            raise InvalidArgumentError("reference must hold the surface's taus (a static result of the same estimator at r.taus)")
         with np.errstate(divide="ignore", invalid="ignore"):
             d = d / np.where(ref > 0, ref, np.nan)[None, :]
     finite = d[np.isfinite(d)]
