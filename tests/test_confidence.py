@@ -163,3 +163,23 @@ def test_an_allantools_tuple_needs_what_sets_the_degrees_of_freedom():
         dynavar.confidence(t, rate=10.0, n=4096, estimator="allan")
     with pytest.raises(dynavar.InvalidArgumentError, match="apply to an allantools tuple"):
         dynavar.confidence(dynavar.oadev(y, rate=10.0), rate=10.0)
+
+
+def test_an_allantools_curve_of_angle_or_rate_data_is_told_apart_by_its_counts():
+    # allantools' own default is phase data: the term counts of n angle points and of n rates
+    # (n + 1 points) differ, so the data type is read off ns, checked when given, and asked for
+    # when the result has no ns
+    y = np.random.default_rng(2).standard_normal(3000)
+    for dt in ("phase", "freq"):
+        t = allantools.oadev(y, rate=1.0, data_type=dt, taus="octave")
+        res = dynavar.from_allantools(t, rate=1.0, n=len(y), estimator="oadev")
+        ours = dynavar.oadev(y, rate=1.0, data_type=dt, taus="octave")
+        k = min(len(ours.ns), len(res.ns))
+        assert res.data_type == dt and np.array_equal(res.ns[:k], ours.ns[:k])
+        other = "freq" if dt == "phase" else "phase"
+        with pytest.raises(dynavar.InvalidArgumentError, match=f"data_type={dt!r} fits them"):
+            dynavar.from_allantools(t, rate=1.0, n=len(y), estimator="oadev", data_type=other)
+    with pytest.raises(dynavar.InvalidArgumentError, match="without ns needs data_type"):
+        dynavar.confidence(t[:2], rate=1.0, n=len(y), estimator="oadev")
+    with pytest.raises(dynavar.InvalidArgumentError, match="neither rate nor angle"):
+        dynavar.from_allantools(t, rate=1.0, n=len(y) + 5, estimator="oadev")

@@ -65,15 +65,18 @@ def _sw(t: float, alpha: int) -> float:
         return t ** (3 - alpha) * math.log(abs(t)) if alpha != 1 else t * t * math.log(abs(t))
     return {2: -abs(t), 0: abs(t) ** 3, -2: abs(t) ** 5, -4: abs(t) ** 7}[alpha]
 
+
 def _sx(t: float, F: float, alpha: int) -> float:
     """Eq. (8): F = inf is the limit sw(t, alpha + 2)."""
     if math.isinf(F):
         return _sw(t, alpha + 2)
     return F * F * (2 * _sw(t, alpha) - _sw(t - 1 / F, alpha) - _sw(t + 1 / F, alpha))
 
+
 def _sz(t: float, F: float, alpha: int, d: int) -> float:
     """Eq. (9): the d-th central difference, sum_k (-1)^k C(2d, d+k) sx(t + k)."""
     return sum((-1) ** abs(k) * math.comb(2 * d, d + k) * _sx(t + k, F, alpha) for k in range(-d, d + 1))
+
 
 def _basic_sum(J: float, M: float, S: float, F: float, alpha: int, d: int) -> float:
     """Eq. (10)."""
@@ -82,6 +85,7 @@ def _basic_sum(J: float, M: float, S: float, F: float, alpha: int, d: int) -> fl
     for j in range(1, J):
         total += 2 * (1 - j / M) * _sz(j / S, F, alpha, d) ** 2
     return total
+
 
 @lru_cache(maxsize=4096)
 def edf_greenhall(alpha: int, d: int, m: int, N: int, overlapping: bool, modified: bool) -> float:
@@ -154,6 +158,7 @@ def edf_greenhall(alpha: int, d: int, m: int, N: int, overlapping: bool, modifie
             inv = (a0 - a1 / r) / M
     return 1.0 / inv
 
+
 def edf_totvar(alpha: int, m: int, N: int, rate: float = 1.0) -> float:
     """EDF of TOTVAR: ``b T/tau - c`` for white, flicker and random-walk FM (NIST SP 1065),
     the OAVAR EDF for the PM noises. ``T = (N - 1)/rate`` is the record length."""
@@ -163,11 +168,13 @@ def edf_totvar(alpha: int, m: int, N: int, rate: float = 1.0) -> float:
         return b * (N - 1) / m - c
     return edf_greenhall(alpha, 2, m, N, True, False)
 
+
 def totvar_bias(alpha, taus, record_seconds: float) -> np.ndarray:
     """The factor ``1 - a tau/T`` by which TOTVAR underestimates AVAR, per tau."""
     alpha = np.asarray(alpha)
     a = np.array([_TOTVAR_BIAS.get(int(k), 0.0) for k in alpha])
     return 1.0 - a * np.asarray(taus) / record_seconds
+
 
 def check_alpha(alpha, n: int, estimator: str) -> np.ndarray:
     """Noise classes as an int64 array of n entries (one value is broadcast), each a class the
@@ -187,6 +194,7 @@ def check_alpha(alpha, n: int, estimator: str) -> np.ndarray:
     if bad.any():
         raise InvalidArgumentError(f"alpha={a[bad][0]} is not a noise class in {lo}..2 for {estimator}")
     return a
+
 
 def alpha_from_slopes(taus, devs, estimator: str) -> np.ndarray:
     """Noise classes from the local slopes of a deviation curve, for a curve without its data.
@@ -210,12 +218,14 @@ def alpha_from_slopes(taus, devs, estimator: str) -> np.ndarray:
     lo = -4 if _FAMILY[estimator][0] == 3 else -2
     return np.clip(alpha, lo, 2).astype(np.int64)
 
+
 def noise_classes(data, rate: float, data_type: str, ms, estimator: str) -> np.ndarray:
     """Integer noise class alpha of the record `data` at each averaging factor of `ms` (lag-1
     autocorrelation where 30 or more averaged points remain, the B1 ratio below; the core's
     ``noise_id``), with the difference order the estimator's family allows."""
     alpha, _, _ = _core.noise_id(data, rate, data_type, [int(m) for m in ms], _FAMILY[estimator][3])
     return alpha.astype(np.int64)
+
 
 def identify_noise(res) -> np.ndarray:
     """Integer noise class alpha at each tau of a static result (lag-1 ACF, B1 fallback); a
@@ -224,6 +234,7 @@ def identify_noise(res) -> np.ndarray:
     if res._data is None:
         return alpha_from_slopes(res.taus, res.devs, res.estimator)
     return noise_classes(res._data, res.rate, res.data_type, res.m, res.estimator)
+
 
 def edf(res, alpha) -> np.ndarray:
     """EDF of each value of a static result for the given noise classes (array or scalar)."""
@@ -238,9 +249,10 @@ def edf(res, alpha) -> np.ndarray:
             out[i] = edf_greenhall(int(a), d, int(m), N, overl, not unmod)
     return out
 
+
 @dataclass
 class Confidence:
-    """Confidence intervals of a static result.
+    """Confidence intervals of a result (static, or every window of a dynamic one).
 
     Attributes
     ----------
@@ -271,6 +283,7 @@ class Confidence:
     def __iter__(self):
         return iter((self.lo, self.hi))
 
+
 def scale_devs(devs, factor) -> np.ndarray:
     """``devs * factor`` rounded once, even where `devs` are subnormal (a record scaled near the
     bottom of the float range): the product is formed on the mantissas and the exponents put
@@ -278,11 +291,13 @@ def scale_devs(devs, factor) -> np.ndarray:
     mant, exp = np.frexp(np.asarray(devs, dtype=float))
     return np.ldexp(mant * factor, exp)
 
+
 def check_level(level) -> float:
     """A confidence level strictly between 0 and 1."""
     if isinstance(level, bool) or not isinstance(level, (int, float, np.floating)) or not 0 < level < 1:
         raise InvalidArgumentError(f"level={level!r} must be a number in (0, 1)")
     return float(level)
+
 
 def chi2_ppf(q, df):
     """The chi-square quantile, ``2 * gammaincinv(df / 2, q)``: the same numbers as
@@ -292,6 +307,7 @@ def chi2_ppf(q, df):
 
     return 2.0 * gammaincinv(np.asarray(df, dtype=float) / 2.0, q)
 
+
 def interval(devs, edf_values, level: float):
     """Chi-square interval of deviations with `edf_values` degrees of freedom."""
     devs = np.asarray(devs, dtype=float)
@@ -300,11 +316,13 @@ def interval(devs, edf_values, level: float):
     hi = scale_devs(devs, np.sqrt(e / chi2_ppf((1 - level) / 2, e)))
     return lo, hi
 
+
 def _bucket(n: int) -> int:
     """Window sizes rounded on a 0.5 % geometric grid (EDF is smooth in N)."""
     if n < 400:
         return int(n)
     return int(round(math.exp(round(math.log(n) / 0.005) * 0.005)))
+
 
 def dynamic_edf(r, alpha=None) -> np.ndarray:
     """EDF of every value of a dynamic surface, shape (E, T).

@@ -31,6 +31,7 @@ __all__ = ["Confidence", "confidence", "curve_result", "is_curve", "alpha_from_s
            "dynamic_edf", "edf", "edf_greenhall", "edf_totvar", "identify_noise", "interval", "noise_classes", "scale_devs",
            "totvar_bias"]
 
+
 def is_curve(res) -> bool:
     """Whether `res` is a curve as allantools returns it: ``(taus, devs, errs, ns)`` or
     ``(taus, devs)``, each an array."""
@@ -41,7 +42,8 @@ def is_curve(res) -> bool:
     except Exception:  # noqa: BLE001 - ragged or odd objects are not a curve
         return False
 
-def curve_result(res, rate=None, n=None, estimator=None, data_type="freq"):
+
+def curve_result(res, rate=None, n=None, estimator=None, data_type=None):
     """`res` itself, or, for allantools' ``(taus, devs, errs, ns)`` tuple (or ``(taus, devs)``),
     the :class:`StaticResult` of :func:`dynavar.static.from_allantools`, which needs `rate`, `n`
     and `estimator`: refused with the missing names otherwise."""
@@ -58,7 +60,8 @@ def curve_result(res, rate=None, n=None, estimator=None, data_type="freq"):
             "rate in Hz, its number of samples and the allantools function that made it (they set the degrees of freedom)")
     return from_allantools(res, rate=rate, n=n, estimator=estimator, data_type=data_type)
 
-def confidence(res, level: float = 0.683, alpha=None, *, rate=None, n=None, estimator=None, data_type="freq") -> Confidence:
+
+def confidence(res, level: float = 0.683, alpha=None, *, rate=None, n=None, estimator=None, data_type=None) -> Confidence:
     """Confidence intervals for a static result.
 
     Parameters
@@ -73,7 +76,8 @@ def confidence(res, level: float = 0.683, alpha=None, *, rate=None, n=None, esti
         the classes of the correction are reused.
     rate, n, estimator, data_type
         For a curve computed elsewhere: `res` may be allantools' ``(taus, devs, errs, ns)``
-        with the sampling rate in Hz, the number of samples and the allantools function's name
+        with the sampling rate in Hz, the number of samples and the allantools function's name;
+        `data_type` as given to allantools, or read off ``ns``
         (:func:`dynavar.static.from_allantools`).
 
     Returns

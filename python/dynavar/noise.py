@@ -472,7 +472,7 @@ def _is_result(res) -> bool:
 
 
 def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wnnls", alpha=None, rate=None, n=None,
-              estimator=None, data_type="freq") -> NoiseFit:
+              estimator=None, data_type=None) -> NoiseFit:
     """Fit the IEEE-952 coefficients to a deviation curve.
 
     Parameters
@@ -500,7 +500,8 @@ def fit_noise(res, devs=None, *, edf=None, units=None, terms="QNBKR", method="wn
         slopes for a curve without data).
     rate, n, estimator, data_type
         For a curve computed elsewhere: `res` may be allantools' ``(taus, devs, errs, ns)``
-        with the sampling rate in Hz, the number of samples and the allantools function's name
+        with the sampling rate in Hz, the number of samples and the allantools function's name;
+        `data_type` as given to allantools, or read off ``ns``
         (:func:`dynavar.static.from_allantools`).
 
     Returns

@@ -234,7 +234,7 @@ def totdev(data, rate=1.0, data_type="freq", taus="octave", bias_correction=Fals
     return res
 
 
-def from_allantools(result, *, rate, n, estimator, data_type="freq") -> StaticResult:
+def from_allantools(result, *, rate, n, estimator, data_type=None) -> StaticResult:
     """A deviation curve computed elsewhere (allantools, Stable32) as a :class:`StaticResult`,
     so that :func:`dynavar.confidence` and :func:`dynavar.fit_noise` can take it.
 
@@ -254,8 +254,10 @@ def from_allantools(result, *, rate, n, estimator, data_type="freq") -> StaticRe
         Number of samples of that record (``len(data)`` passed to allantools).
     estimator : {"adev", "oadev", "mdev", "tdev", "hdev", "ohdev", "totdev"}
         The allantools function that made the curve.
-    data_type : {"freq", "phase"}, default "freq"
-        As given to allantools.
+    data_type : {"freq", "phase"}, optional
+        As given to allantools (whose own default is "phase"). Omitted, it is read off the
+        result's ``ns``: the term counts of rate data (n + 1 points) and of angle data (n points)
+        differ; a result without ``ns`` needs it. Given, it must agree with ``ns``.
 
     Returns
     -------
@@ -265,7 +267,6 @@ def from_allantools(result, *, rate, n, estimator, data_type="freq") -> StaticRe
     """
     if estimator not in _LONG_NAMES:
         raise InvalidArgumentError(f"estimator={estimator!r} is not one of {', '.join(_LONG_NAMES)}")
-    dt = as_data_type(data_type)
     r = as_rate(rate)
     n = as_count("n", n, 2, what="samples")
     if isinstance(result, StaticResult) or not isinstance(result, (tuple, list)) or len(result) not in (2, 4):
@@ -285,16 +286,35 @@ def from_allantools(result, *, rate, n, estimator, data_type="freq") -> StaticRe
         i = int(np.flatnonzero(off | (m < 1))[0])
         raise InvalidArgumentError(f"taus[{i}]={taus[i]:g} s is not a multiple of 1/rate = {1 / r:g} s: is rate={rate!r} the rate of the data?")
     m = m.astype(np.int64)
-    n_phase = n + 1 if dt == "freq" else n
-    counts = np.array([int(_core.terms(estimator, n_phase, int(k))) for k in m], dtype=np.int64)
+    given = None
+    if len(result) == 4 and result[3] is not None:
+        given = np.asarray(result[3]).astype(np.int64)
+        if given.shape != taus.shape:
+            raise InvalidArgumentError(f"ns must have one count per tau ({taus.size}), got shape {given.shape}")
+
+    def counts_of(kind):
+        points = n + 1 if kind == "freq" else n
+        return np.array([int(_core.terms(estimator, points, int(k))) for k in m], dtype=np.int64)
+
+    if data_type is None:
+        if given is None:
+            raise InvalidArgumentError("a result without ns needs data_type='freq' (rate data) or 'phase' (angle data), as given to allantools")
+        fits = [k for k in ("freq", "phase") if np.array_equal(counts_of(k), given)]
+        if len(fits) != 1:
+            raise InvalidArgumentError(
+                f"the result's ns fit {'neither rate nor angle data' if not fits else 'rate and angle data alike'} of n={n} samples"
+                + (": is n the record's length?" if not fits else ": pass data_type='freq' or 'phase'"))
+        dt = fits[0]
+    else:
+        dt = as_data_type(data_type)
+        if given is not None and not np.array_equal(counts_of(dt), given):
+            other = "phase" if dt == "freq" else "freq"
+            hint = f"data_type={other!r} fits them" if np.array_equal(counts_of(other), given) else "is n the record's length?"
+            raise InvalidArgumentError(f"the result's ns do not match n={n} samples of data_type={data_type!r}: {hint}")
+    counts = counts_of(dt)
     if (counts < 1).any():
         i = int(np.flatnonzero(counts < 1)[0])
         raise InvalidArgumentError(f"taus[{i}]={taus[i]:g} s (m={m[i]}) has no {estimator} term on n={n} samples: is n the record's length?")
-    if len(result) == 4 and result[3] is not None:
-        ns = np.asarray(result[3]).astype(np.int64)
-        if ns.shape != taus.shape:
-            raise InvalidArgumentError(f"ns must have one count per tau ({taus.size}), got shape {ns.shape}")
-    else:
-        ns = counts
+    ns = counts
     errs = devs / np.sqrt(np.maximum(ns, 1))
     return StaticResult(taus=taus, devs=devs, errs=errs, ns=ns, m=m, estimator=estimator, rate=r, data_type=dt, n_samples=n)

@@ -36,6 +36,7 @@ for _public in (FileFormatError, Record):
     _public.__module__ = __name__  # documented and shown as dynavar.io.Record, dynavar.io.FileFormatError
 del _public
 
+
 def read(path, *, time_column=None, topic=None, time_unit=None, ignore_time=False) -> Record:
     """Read `path` by its kind (extension, magic bytes).
 
