@@ -222,16 +222,16 @@ def test_davar_kurtosis_is_computed_when_first_read():
     assert r.kurtosis is k  # kept
 
 
-def test_window_kurtosis_rejects_windows_outside_the_record():
-    from dynavar._core import window_kurtosis_of
-
+def test_custom_schedule_rejects_windows_outside_the_record():
     y = np.random.default_rng(1).standard_normal(100)
     with pytest.raises(ValueError, match="must lie inside the record"):
-        window_kurtosis_of(y, "freq", np.array([0, 90], dtype=np.int64), np.array([50, 20], dtype=np.int64))
+        dynavar.Schedule.custom(100, [0, 90], [50, 20])
     with pytest.raises(ValueError, match="start must be >= 0"):
-        window_kurtosis_of(y, "freq", np.array([-1], dtype=np.int64), np.array([20], dtype=np.int64))
+        dynavar.Schedule.custom(100, [-1], [20])
     with pytest.raises(ValueError, match="as many entries"):
-        window_kurtosis_of(y, "freq", np.array([0, 1], dtype=np.int64), np.array([20], dtype=np.int64))
+        dynavar.Schedule.custom(100, [0, 1], [20])
+    with pytest.raises(ValueError, match="must be the record the schedule was made for"):
+        dynavar.Schedule.custom(100, [0], [20]).window_kurtosis(y[:50])
 
 
 def test_default_windows_follow_the_documented_rule():

@@ -8,6 +8,7 @@ Static estimators (drop-in for allantools): :func:`adev`, :func:`oadev`, :func:`
 from ._core import __version__
 from .confidence import Confidence, confidence
 from .dynamic import DynamicResult, davar, kdtvar
+from .schedule import Schedule
 from .noise import NoiseFit, fit_noise
 from . import io, simulate
 from .analysis import Analysis, analyze
@@ -37,6 +38,7 @@ __all__ = [
     "davar",
     "kdtvar",
     "DynamicResult",
+    "Schedule",
     "fit_noise",
     "NoiseFit",
     "simulate",

@@ -44,24 +44,9 @@ def memory_limit() -> int: ...
 def noise_id(data: F64, rate: float, data_type: str, ms: list[int], dmax: int) -> tuple[I64, F64, list[str]]:
     """(alpha, alpha_est, method) at each factor of ms."""
 
-def fixed_windows_of(n: int, window: int, hop: int) -> tuple[I64, I64]:
-    """(start, length) of DAVAR's windows over n samples."""
+def default_windows(n: int) -> tuple[int, int]:
+    """(min_window, max_window): the default window lengths for n samples."""
 
-def window_kurtosis_of(data: F64, data_type: str, start: I64, length: I64) -> F64: ...
-def schedule_adaptive(
-    data: F64,
-    data_type: str,
-    min_window: int,
-    max_window: int,
-    window_step: float,
-    threshold: float,
-    initial_window: int,
-    hop: int,
-) -> tuple[I64, I64, F64]:
-    """(start, length, kurtosis) of the K-DTVAR windows."""
-
-def auto_threshold(data: F64, data_type: str, max_window: int, span: tuple[int, int] | None = None) -> float: ...
-def tau_factors(rate: float, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None) -> U64: ...
 def max_m(estimator: str, n_points: int) -> int: ...
 def estimators() -> list[tuple[str, str, int, bool, bool, bool, bool]]:
     """(name, long_name, order, overlapping, modified, total, scaled_by_tau) of each estimator."""
@@ -86,3 +71,46 @@ def simulate(kind: str, n: int, std: float, seed: int, tc: float = 0.0, tau0: fl
     """kind: "white", "random_walk", "flicker", "markov"."""
 
 def _panic_for_test() -> None: ...
+
+class Schedule:
+    """Windows of a dynamic estimator, held in the core."""
+
+    @staticmethod
+    def fixed(n: int, window: int | None = None, hop: int | None = None) -> Schedule: ...
+    @staticmethod
+    def kurtosis_adaptive(
+        data: F64,
+        data_type: str,
+        min_window: int | None = None,
+        max_window: int | None = None,
+        window_step: float | None = None,
+        threshold: float | None = None,
+        reference_span: tuple[int, int] | None = None,
+        initial_window: int | None = None,
+        hop: int | None = None,
+    ) -> Schedule: ...
+    @staticmethod
+    def custom(n: int, start: I64, length: I64) -> Schedule: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def max_window(self) -> int: ...
+    def windows(self) -> tuple[I64, I64]: ...
+    def rule_kurtosis(self) -> F64 | None: ...
+    def window_kurtosis(self, data: F64, data_type: str) -> F64: ...
+    def params(self) -> list[tuple[str, int | float]]: ...
+    def factors(self, estimator: str, data_type: str, rate: float, taus_kind: str | None = None, taus_seconds: list[float] | None = None) -> U64: ...
+    def evaluate(
+        self,
+        data: F64,
+        rate: float,
+        data_type: str,
+        estimator: str,
+        taus_kind: str | None = None,
+        taus_seconds: list[float] | None = None,
+        progress: Progress = None,
+    ) -> tuple[U64, F64, F64, I64]:
+        """(m, taus, devs (E*T, row-major), ns)."""
+    def __len__(self) -> int: ...

@@ -12,7 +12,7 @@ import numbers
 
 import numpy as np
 
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, TooShortError
 
 DATA_TYPES = {"freq": "freq", "rate": "freq", "frequency": "freq", "phase": "phase", "angle": "phase"}
 TAU_KEYWORDS = ("octave", "decade", "all")
@@ -69,6 +69,14 @@ def as_data(data, name: str = "data") -> np.ndarray:
 
 
 _NONE = object()
+
+
+def as_record(data, need: int) -> np.ndarray:
+    """:func:`as_data`, refused first when empty (so the error names the data, not a window)."""
+    arr = as_data(data)
+    if arr.size == 0:
+        raise TooShortError(f"data: 0 samples given, at least {need} needed")
+    return arr
 
 
 def as_count(name: str, value, minimum: int = 1, maximum: int | None = None, what: str = "samples") -> int:

@@ -42,28 +42,54 @@ pub fn kurtosis(y: &[f64]) -> f64 {
     }
 }
 
-/// Sliding power sums of one window.
+/// The state of [`SlidingMoments`] between calls: the window `lo..hi` (absolute sample indices),
+/// its reference, count and power sums. Kept apart from the samples so that a stream can carry
+/// it from one chunk of samples to the next and continue with the same arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MomentState {
+    pub lo: usize,
+    pub hi: usize,
+    pub r: f64,
+    pub n: usize,
+    pub s: [f64; 4],
+    /// samples pushed or popped since the last fresh computation
+    pub moved: usize,
+    /// largest z^4 seen since the last fresh computation
+    pub peak4: f64,
+}
+
+/// Sliding power sums of one window over samples `y`, whose first element is sample `base`.
 #[derive(Debug, Clone)]
 pub struct SlidingMoments<'a> {
     y: &'a [f64],
+    base: usize,
     lo: usize,
     hi: usize,
     r: f64,
     n: usize,
     s: [f64; 4],
-    /// samples pushed or popped since the last fresh computation
     moved: usize,
-    /// largest z^4 seen since the last fresh computation
     peak4: f64,
 }
 
 impl<'a> SlidingMoments<'a> {
     pub fn new(y: &'a [f64]) -> Self {
-        SlidingMoments { y, lo: 0, hi: 0, r: 0.0, n: 0, s: [0.0; 4], moved: 0, peak4: 0.0 }
+        Self::resume(y, 0, MomentState::default())
+    }
+
+    /// Continues from `state` over samples `y` starting at sample `base`; `y` must hold every
+    /// sample of the state's window and of the windows asked for next.
+    pub fn resume(y: &'a [f64], base: usize, st: MomentState) -> Self {
+        SlidingMoments { y, base, lo: st.lo, hi: st.hi, r: st.r, n: st.n, s: st.s, moved: st.moved, peak4: st.peak4 }
+    }
+
+    /// The state to [`resume`](Self::resume) from.
+    pub fn state(&self) -> MomentState {
+        MomentState { lo: self.lo, hi: self.hi, r: self.r, n: self.n, s: self.s, moved: self.moved, peak4: self.peak4 }
     }
 
     fn fresh(&mut self, lo: usize, hi: usize) {
-        let w = &self.y[lo..hi];
+        let w = &self.y[lo - self.base..hi - self.base];
         let (mut n, mut sum) = (0usize, 0.0f64);
         for &v in w {
             if !v.is_nan() {
@@ -86,7 +112,7 @@ impl<'a> SlidingMoments<'a> {
     /// four lanes so the loop is not one long dependency chain.
     #[inline]
     fn range(&self, lo: usize, hi: usize) -> ([f64; 4], usize, f64) {
-        let w = &self.y[lo..hi];
+        let w = &self.y[lo - self.base..hi - self.base];
         if w.len() < 32 {
             // a hop's worth of samples: one plain pass (the lanes' set-up would dominate)
             let (mut s, mut n, mut peak) = ([0.0f64; 4], 0usize, 0.0f64);

@@ -9,36 +9,238 @@
 //!   with `K_e` the kurtosis of window e; centres `c_e = floor(L_0/2) + e hop`,
 //!   `start_e = c_e - floor(L_e/2)` clamped at 0; the schedule stops at the first epoch whose
 //!   window would pass the end of the record.
+//!
+//! [`Schedule`] is the front door: [`Schedule::fixed`] and [`Schedule::kurtosis_adaptive`]
+//! resolve the defaults (docs/algorithms.md section 3) and check the parameters,
+//! [`Schedule::factors`] resolves the taus every window is evaluated at and
+//! [`Schedule::evaluate`] runs the dynamic engine on the windows. The pieces ([`fixed`],
+//! [`adaptive`], [`AdaptiveCursor`], [`auto_threshold`]) are public for the stream, which walks
+//! the same rule as samples arrive.
 
+use crate::control::Control;
+use crate::dynamic::{evaluate_data, DynamicOutput};
 use crate::error::{CoreError, Result};
-use rayon::prelude::*;
 use crate::moments::{kurtosis, SlidingMoments};
+use crate::series::DataType;
+use crate::{Estimator, TauSpec};
+use rayon::prelude::*;
 
-/// One analysis window, in input samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Window {
-    pub start: usize,
-    pub len: usize,
+pub use crate::dynamic::Window;
+
+/// The parameters a schedule was made with (defaults resolved).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Params {
+    /// DAVAR: `window` samples every `hop`
+    Fixed { window: usize, hop: usize },
+    /// K-DTVAR's rule
+    Adaptive(Adaptive),
+    /// windows given one by one
+    Custom,
 }
 
-/// Windows and the kurtosis of each.
+/// The windows of a dynamic estimator over a record of `n` input samples, the kurtosis of each
+/// (computed by the kurtosis-adaptive rule; `None` for a fixed schedule until asked for, see
+/// [`Schedule::window_kurtosis`]) and the parameters they were made with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
+    pub n: usize,
     pub windows: Vec<Window>,
-    pub kurtosis: Vec<f64>,
+    pub kurtosis: Option<Vec<f64>>,
+    pub params: Params,
+}
+
+/// The default window lengths for a record of `n` samples, `(min_window, max_window)`:
+/// `max_window = n / 10` (at least 64, at most n), `min_window = max_window / 4` (at least 16).
+pub fn default_windows(n: usize) -> (usize, usize) {
+    let hi = (n / 10).max(64).min(n);
+    ((hi / 4).max(16), hi)
+}
+
+/// How the kurtosis threshold k is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    Value(f64),
+    /// [`auto_threshold`] over a span of the rate samples (default: the last third)
+    Auto(Option<(usize, usize)>),
+}
+
+/// The kurtosis-adaptive schedule's parameters as given: `None` takes the default.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdaptiveOptions {
+    pub min_window: Option<usize>,
+    pub max_window: Option<usize>,
+    pub window_step: Option<f64>,
+    pub threshold: Threshold,
+    pub initial_window: Option<usize>,
+    pub hop: Option<usize>,
+}
+
+impl Default for AdaptiveOptions {
+    fn default() -> Self {
+        AdaptiveOptions { min_window: None, max_window: None, window_step: None, threshold: Threshold::Auto(None), initial_window: None, hop: None }
+    }
+}
+
+fn count(name: &'static str, v: usize, min: usize, n: usize) -> Result<usize> {
+    if v < min {
+        return Err(CoreError::invalid(name, v, format!("must be >= {min}")));
+    }
+    if v > n {
+        return Err(CoreError::invalid(name, v, format!("must not exceed the record ({n} samples)")));
+    }
+    Ok(v)
+}
+
+impl AdaptiveOptions {
+    /// The parameters for a record of `n` input samples, defaults resolved and checked; an
+    /// `"auto"` threshold is asked of `auto(max_window, span)`.
+    ///
+    /// Defaults: `max_window` and `min_window` from [`default_windows`] (one given alone keeps
+    /// the other's default within its bound), `hop = max(1, min_window / 20)`,
+    /// `window_step` [`Adaptive::default_step`], `initial_window = max_window`.
+    pub fn resolve(&self, n: usize, auto: impl FnOnce(usize, Option<(usize, usize)>) -> Result<f64>) -> Result<Adaptive> {
+        let (dlo, dhi) = default_windows(n);
+        let lo = self.min_window.map(|v| count("min_window", v, 4, n)).transpose()?;
+        let mut hi = match self.max_window {
+            Some(v) => count("max_window", v, 4, n)?,
+            None => dhi,
+        };
+        let lo = lo.unwrap_or(dlo.min(hi));
+        if self.max_window.is_none() {
+            hi = hi.max(lo);
+        }
+        if lo > hi {
+            return Err(CoreError::invalid("min_window", lo, format!("must be <= max_window={hi}")));
+        }
+        let hop = match self.hop {
+            Some(h) => count("hop", h, 1, n)?,
+            None => Adaptive::default_hop(lo),
+        };
+        let initial_window = match self.initial_window {
+            Some(v) => count("initial_window", v, 4, n)?,
+            None => hi,
+        };
+        let window_step = self.window_step.unwrap_or_else(|| Adaptive::default_step(lo, hi, hop));
+        let threshold = match self.threshold {
+            Threshold::Value(k) => k,
+            Threshold::Auto(span) => auto(hi, span)?,
+        };
+        let p = Adaptive { min_window: lo, max_window: hi, window_step, threshold, initial_window, hop };
+        p.check(n)?;
+        Ok(p)
+    }
+}
+
+impl Schedule {
+    /// DAVAR's schedule over `n` input samples: `window` (default `max_window` of
+    /// [`default_windows`]) every `hop` (default `max(1, window / 20)`) samples.
+    pub fn fixed(n: usize, window: Option<usize>, hop: Option<usize>) -> Result<Schedule> {
+        let window = match window {
+            Some(w) => count("window", w, 4, n)?,
+            None => default_windows(n).1,
+        };
+        let hop = match hop {
+            Some(h) => count("hop", h, 1, n)?,
+            None => (window / 20).max(1),
+        };
+        Ok(Schedule { n, windows: fixed_windows(n, window, hop)?, kurtosis: None, params: Params::Fixed { window, hop } })
+    }
+
+    /// K-DTVAR's schedule over `data` (rate or angle samples): the kurtosis input is prepared
+    /// once, for the threshold and for the rule.
+    pub fn kurtosis_adaptive(data: &[f64], dt: DataType, opts: &AdaptiveOptions) -> Result<Schedule> {
+        let (r, lag) = kurtosis_input(data, dt)?;
+        let p = opts.resolve(data.len(), |hi, span| auto_threshold(&r, hi, span))?;
+        adaptive(&r, lag, &p)
+    }
+
+    /// Windows given one by one over `n` input samples; each must lie inside the record.
+    pub fn custom(n: usize, windows: Vec<Window>) -> Result<Schedule> {
+        if let Some(w) = windows.iter().find(|w| w.len == 0 || w.start + w.len > n) {
+            return Err(CoreError::invalid("window", format!("{}..{}", w.start, w.start + w.len), format!("must lie inside the record ({n} samples) and hold a sample")));
+        }
+        Ok(Schedule { n, windows, kurtosis: None, params: Params::Custom })
+    }
+
+    /// The longest window the schedule may hold (its parameter, or the longest window given).
+    pub fn max_window(&self) -> usize {
+        match self.params {
+            Params::Fixed { window, .. } => window,
+            Params::Adaptive(p) => p.max_window,
+            Params::Custom => self.windows.iter().map(|w| w.len).max().unwrap_or(0),
+        }
+    }
+
+    /// The kurtosis of every window of `data` (the data the schedule was made over): the
+    /// rule's own values for an adaptive schedule, else computed by sliding sums.
+    pub fn window_kurtosis(&self, data: &[f64], dt: DataType) -> Result<Vec<f64>> {
+        if let Some(k) = &self.kurtosis {
+            return Ok(k.clone());
+        }
+        self.check_data(data)?;
+        let (r, lag) = kurtosis_input(data, dt)?;
+        window_kurtosis(&r, lag, &self.windows)
+    }
+
+    fn check_data(&self, data: &[f64]) -> Result<()> {
+        if data.len() != self.n {
+            return Err(CoreError::invalid("data", format!("<{} samples>", data.len()), format!("must be the record the schedule was made for ({} samples)", self.n)));
+        }
+        Ok(())
+    }
+
+    /// The averaging factors every window is evaluated at: `taus` (default octave up to
+    /// `max_window / 4`, Stable32's rule for the dynamic plot) within what `est` allows in the
+    /// longest window. Refused when none remains.
+    pub fn factors(&self, est: Estimator, dt: DataType, rate: f64, taus: Option<&TauSpec>) -> Result<Vec<usize>> {
+        let tau0 = crate::series::check_rate(rate)?;
+        let wmax = self.max_window();
+        let points = if dt == DataType::Rate { wmax + 1 } else { wmax };
+        let mut limit = est.max_m(points);
+        let ms = match taus {
+            None => {
+                limit = limit.min((wmax / 4).max(1));
+                TauSpec::Octave.factors(tau0, limit)
+            }
+            Some(spec) => spec.factors(tau0, limit),
+        };
+        if ms.is_empty() {
+            return Err(CoreError::invalid("taus", describe(taus), format!("leave no averaging time a window of {wmax} samples can hold")));
+        }
+        Ok(ms)
+    }
+
+    /// `est` on every window of `data` at the taus of [`Schedule::factors`].
+    pub fn evaluate(&self, data: &[f64], rate: f64, dt: DataType, est: Estimator, taus: Option<&TauSpec>, ctl: &Control) -> Result<DynamicOutput> {
+        self.check_data(data)?;
+        let ms = self.factors(est, dt, rate, taus)?;
+        evaluate_data(data, rate, dt, est, &ms, &self.windows, ctl)
+    }
+}
+
+fn describe(taus: Option<&TauSpec>) -> String {
+    match taus {
+        None => "None".into(),
+        Some(TauSpec::Octave) => "'octave'".into(),
+        Some(TauSpec::Decade) => "'decade'".into(),
+        Some(TauSpec::All) => "'all'".into(),
+        Some(TauSpec::Seconds(s)) => format!("{s:?}"),
+    }
 }
 
 /// The rate samples of window `w` for kurtosis: `rates` has one value per input sample for rate
 /// data (`lag = 0`) and one fewer for angle data (`lag = 1`, first differences).
-fn rate_span(w: Window, lag: usize) -> (usize, usize) {
+pub fn rate_span(w: Window, lag: usize) -> (usize, usize) {
     (w.start, w.start + w.len - lag)
 }
 
-/// A fixed window of `window` samples every `hop` samples over `n` input samples.
+/// A fixed window of `window` samples every `hop` samples over `rates.len() + lag` input
+/// samples, with the kurtosis of each.
 pub fn fixed(rates: &[f64], lag: usize, window: usize, hop: usize) -> Result<Schedule> {
-    let windows = fixed_windows(rates.len() + lag, window, hop)?;
+    let n = rates.len() + lag;
+    let windows = fixed_windows(n, window, hop)?;
     let kurtosis = window_kurtosis(rates, lag, &windows)?;
-    Ok(Schedule { windows, kurtosis })
+    Ok(Schedule { n, windows, kurtosis: Some(kurtosis), params: Params::Fixed { window, hop } })
 }
 
 /// The windows of [`fixed`] alone (no kurtosis): `window` samples every `hop` over `n` input
@@ -59,16 +261,20 @@ pub fn fixed_windows(n: usize, window: usize, hop: usize) -> Result<Vec<Window>>
     Ok(windows)
 }
 
+/// Windows per run of [`window_kurtosis`]: each run starts from fresh sums (a stream restarts
+/// its sums at the same epochs to give the same numbers).
+pub const KURTOSIS_RUN: usize = 4096;
+
 /// The kurtosis `m4/m2^2` of the rate samples of each window (`rates` and `lag` as in
-/// [`kurtosis_input`]), by sliding sums over runs of windows, the runs in parallel (each starts
-/// from fresh sums). Each window must lie inside the record and hold at least two rate samples.
+/// [`kurtosis_input`]), by sliding sums over runs of [`KURTOSIS_RUN`] windows, the runs in
+/// parallel. Each window must lie inside the record and hold at least two rate samples.
 pub fn window_kurtosis(rates: &[f64], lag: usize, windows: &[Window]) -> Result<Vec<f64>> {
     let n = rates.len() + lag;
     if let Some(w) = windows.iter().find(|w| w.len < lag + 2 || w.start + w.len > n) {
         return Err(CoreError::invalid("window", format!("{}..{}", w.start, w.start + w.len), format!("must lie inside the record ({n} samples) and hold at least {} samples", lag + 2)));
     }
     Ok(windows
-        .par_chunks(4096)
+        .par_chunks(KURTOSIS_RUN)
         .flat_map_iter(|run| {
             let mut mom = SlidingMoments::new(rates);
             run.iter()
@@ -106,16 +312,13 @@ impl Adaptive {
         (min_window / 20).max(1)
     }
 
-    fn check(&self, n: usize) -> Result<()> {
+    /// Checks the parameters for a record of `n` input samples.
+    pub fn check(&self, n: usize) -> Result<()> {
         if self.min_window < 4 {
             return Err(CoreError::invalid("min_window", self.min_window, "must be >= 4 samples"));
         }
         if self.max_window < self.min_window {
-            return Err(CoreError::invalid(
-                "max_window",
-                self.max_window,
-                format!("must be >= min_window={}", self.min_window),
-            ));
+            return Err(CoreError::invalid("min_window", self.min_window, format!("must be <= max_window={}", self.max_window)));
         }
         if self.max_window > n {
             return Err(CoreError::invalid("max_window", self.max_window, format!("must not exceed the record ({n} samples)")));
@@ -149,12 +352,37 @@ pub fn next_length(len: usize, k: f64, p: &Adaptive) -> usize {
     l.clamp(p.min_window as f64, p.max_window as f64) as usize
 }
 
+/// Where the kurtosis-adaptive rule stands: the next epoch and its window length. The batch
+/// schedule and the stream walk the rule through the same cursor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AdaptiveCursor {
+    pub epoch: usize,
+    pub len: usize,
+}
+
+impl AdaptiveCursor {
+    pub fn new(p: &Adaptive) -> Self {
+        AdaptiveCursor { epoch: 0, len: p.initial_window }
+    }
+
+    /// The next epoch's window, `None` while it would pass the end of `n` input samples.
+    pub fn window(&self, p: &Adaptive, n: usize) -> Option<Window> {
+        let c = p.initial_window / 2 + self.epoch * p.hop;
+        let start = c.saturating_sub(self.len / 2);
+        (start + self.len <= n).then_some(Window { start, len: self.len })
+    }
+
+    /// Moves to the next epoch, given the kurtosis of this one's window (eq. 3).
+    pub fn advance(&mut self, k: f64, p: &Adaptive) {
+        self.len = next_length(self.len, k, p);
+        self.epoch += 1;
+    }
+}
+
 /// The kurtosis-adaptive schedule over `rates.len() + lag` input samples.
 pub fn adaptive(rates: &[f64], lag: usize, p: &Adaptive) -> Result<Schedule> {
     let n = rates.len() + lag;
     p.check(n)?;
-    let c0 = p.initial_window / 2;
-    let mut len = p.initial_window;
     let mut mom = SlidingMoments::new(rates);
     // at most one window per hop: sized (and refused when too large) before the run
     let most = n / p.hop + 1;
@@ -162,20 +390,15 @@ pub fn adaptive(rates: &[f64], lag: usize, p: &Adaptive) -> Result<Schedule> {
     crate::alloc::check(&what, most as u128, std::mem::size_of::<Window>() + 8)?;
     let mut windows = Vec::new();
     let mut kurt = Vec::new();
-    for e in 0.. {
-        let c = c0 + e * p.hop;
-        let start = c.saturating_sub(len / 2);
-        if start + len > n {
-            break;
-        }
-        let w = Window { start, len };
+    let mut cur = AdaptiveCursor::new(p);
+    while let Some(w) = cur.window(p, n) {
         let (a, b) = rate_span(w, lag);
         let k = mom.kurtosis(a, b);
         windows.push(w);
         kurt.push(k);
-        len = next_length(len, k, p);
+        cur.advance(k, p);
     }
-    Ok(Schedule { windows, kurtosis: kurt })
+    Ok(Schedule { n, windows, kurtosis: Some(kurt), params: Params::Adaptive(*p) })
 }
 
 /// Gaussian theory of the kurtosis of n samples: mean `3(n-1)/(n+1)` and standard deviation
@@ -218,7 +441,7 @@ mod tests {
         assert_eq!(s.windows.first(), Some(&Window { start: 0, len: 100 }));
         let last = s.windows.last().unwrap();
         assert!(last.start + 100 <= 1000 && last.start + 30 + 100 > 1000);
-        for (w, k) in s.windows.iter().zip(&s.kurtosis) {
+        for (w, k) in s.windows.iter().zip(s.kurtosis.as_ref().unwrap()) {
             let want = kurtosis(&y[w.start..w.start + w.len]);
             assert!((k - want).abs() < 1e-10 * want);
         }
@@ -245,7 +468,7 @@ mod tests {
         let p = Adaptive { min_window: 401, max_window: 801, window_step: 40.0, threshold: 3.3, initial_window: 801, hop: 20 };
         let s = adaptive(&y, 0, &p).unwrap();
         for e in 1..s.windows.len() {
-            assert_eq!(s.windows[e].len, next_length(s.windows[e - 1].len, s.kurtosis[e - 1], &p));
+            assert_eq!(s.windows[e].len, next_length(s.windows[e - 1].len, s.kurtosis.as_ref().unwrap()[e - 1], &p));
             let w = s.windows[e];
             assert_eq!(w.start, (400 + e * 20).saturating_sub(w.len / 2));
         }

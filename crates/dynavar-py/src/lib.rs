@@ -7,7 +7,7 @@
 
 use dynavar_core::dynamic::{evaluate_data, evaluate_direct, DynamicOutput};
 use dynavar_core::noise_id::identify_data;
-use dynavar_core::schedule::{adaptive, auto_threshold as core_auto_threshold, fixed_windows, kurtosis_input, window_kurtosis, Adaptive, Schedule, Window};
+use dynavar_core::schedule::{AdaptiveOptions, Params, Schedule, Threshold, Window};
 use dynavar_core::{Control, CoreError, DataType, Estimator, TauSpec};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::create_exception;
@@ -225,11 +225,6 @@ fn noise_id<'py>(
 
 type I64Array<'py> = Bound<'py, PyArray1<i64>>;
 
-fn schedule_out<'py>(py: Python<'py>, s: Schedule) -> (I64Array<'py>, I64Array<'py>, F64Array<'py>) {
-    let (start, len) = windows_out(py, &s.windows);
-    (start, len, s.kurtosis.into_pyarray(py))
-}
-
 /// The windows' starts and lengths as int64 arrays.
 fn windows_out<'py>(py: Python<'py>, w: &[Window]) -> (I64Array<'py>, I64Array<'py>) {
     let start: Vec<i64> = w.iter().map(|w| w.start as i64).collect();
@@ -237,89 +232,168 @@ fn windows_out<'py>(py: Python<'py>, w: &[Window]) -> (I64Array<'py>, I64Array<'
     (start.into_pyarray(py), len.into_pyarray(py))
 }
 
-/// Runs a schedule builder on the kurtosis input of `data`.
-fn schedule_call<'py>(
-    py: Python<'py>,
-    data: &PyReadonlyArray1<'py, f64>,
-    data_type: &str,
-    build: impl FnOnce(&[f64], usize) -> Result<Schedule, CoreError> + Send,
-) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
-    let x = data.as_slice()?;
-    let s = run(py, || {
-        let dt = DataType::parse(data_type)?;
-        let (r, lag) = kurtosis_input(x, dt)?;
-        build(&r, lag)
-    })?;
-    Ok(schedule_out(py, s))
+/// The windows of a dynamic estimator, held in the core: `Schedule.fixed`, `.kurtosis_adaptive`
+/// and `.custom` make one (defaults resolved and checked by the core), `evaluate` runs the
+/// engine on its windows (the taus resolved in the same call).
+#[pyclass(name = "Schedule", module = "dynavar._core", frozen)]
+struct PySchedule {
+    inner: Schedule,
 }
 
-/// fixed_windows_of(n, window, hop) -> (start, length): DAVAR's windows over n samples (their
-/// kurtosis comes from window_kurtosis_of, when asked for).
-#[pyfunction]
-fn fixed_windows_of<'py>(py: Python<'py>, n: usize, window: usize, hop: usize) -> PyResult<(I64Array<'py>, I64Array<'py>)> {
-    let w = run(py, || fixed_windows(n, window, hop))?;
-    Ok(windows_out(py, &w))
+fn parse_taus(taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> Result<Option<TauSpec>, CoreError> {
+    match (taus_kind, taus_seconds) {
+        (None, None) => Ok(None),
+        (k, s) => tau_spec(k, s).map(Some),
+    }
 }
 
-/// window_kurtosis_of(data, data_type, start, length) -> kurtosis of each window's rate samples
-#[pyfunction]
-fn window_kurtosis_of<'py>(
-    py: Python<'py>,
-    data: PyReadonlyArray1<'py, f64>,
-    data_type: &str,
-    start: PyReadonlyArray1<'py, i64>,
-    length: PyReadonlyArray1<'py, i64>,
-) -> PyResult<F64Array<'py>> {
-    let (x, s, l) = (data.as_slice()?, start.as_slice()?, length.as_slice()?);
-    let k = run(py, || {
-        let dt = DataType::parse(data_type)?;
-        let windows = windows_of(s, l)?;
-        let (r, lag) = kurtosis_input(x, dt)?;
-        window_kurtosis(&r, lag, &windows)
-    })?;
-    Ok(k.into_pyarray(py))
+#[pymethods]
+impl PySchedule {
+    /// fixed(n, window=None, hop=None): DAVAR's windows over n input samples
+    #[staticmethod]
+    #[pyo3(signature = (n, window=None, hop=None))]
+    fn fixed(py: Python<'_>, n: usize, window: Option<usize>, hop: Option<usize>) -> PyResult<Self> {
+        Ok(PySchedule { inner: run(py, || Schedule::fixed(n, window, hop))? })
+    }
+
+    /// kurtosis_adaptive(data, data_type, min_window=None, max_window=None, window_step=None,
+    /// threshold=None (auto), reference_span=None, initial_window=None, hop=None)
+    #[staticmethod]
+    #[pyo3(signature = (data, data_type, min_window=None, max_window=None, window_step=None, threshold=None, reference_span=None, initial_window=None, hop=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn kurtosis_adaptive(
+        py: Python<'_>,
+        data: PyReadonlyArray1<'_, f64>,
+        data_type: &str,
+        min_window: Option<usize>,
+        max_window: Option<usize>,
+        window_step: Option<f64>,
+        threshold: Option<f64>,
+        reference_span: Option<(usize, usize)>,
+        initial_window: Option<usize>,
+        hop: Option<usize>,
+    ) -> PyResult<Self> {
+        let x = data.as_slice()?;
+        let threshold = match threshold {
+            Some(k) => Threshold::Value(k),
+            None => Threshold::Auto(reference_span),
+        };
+        let opts = AdaptiveOptions { min_window, max_window, window_step, threshold, initial_window, hop };
+        let inner = run(py, || Schedule::kurtosis_adaptive(x, DataType::parse(data_type)?, &opts))?;
+        Ok(PySchedule { inner })
+    }
+
+    /// custom(n, start, length): windows given one by one
+    #[staticmethod]
+    fn custom(py: Python<'_>, n: usize, start: PyReadonlyArray1<'_, i64>, length: PyReadonlyArray1<'_, i64>) -> PyResult<Self> {
+        let (s, l) = (start.as_slice()?, length.as_slice()?);
+        Ok(PySchedule { inner: run(py, || Schedule::custom(n, windows_of(s, l)?))? })
+    }
+
+    /// input samples the schedule covers
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n
+    }
+
+    /// (start, length) of every window, int64
+    fn windows<'py>(&self, py: Python<'py>) -> (I64Array<'py>, I64Array<'py>) {
+        windows_out(py, &self.inner.windows)
+    }
+
+    /// the rule's kurtosis of every window (None for a fixed or custom schedule)
+    fn rule_kurtosis<'py>(&self, py: Python<'py>) -> Option<F64Array<'py>> {
+        self.inner.kurtosis.as_ref().map(|k| k.clone().into_pyarray(py))
+    }
+
+    /// window_kurtosis(data, data_type): the kurtosis of every window of the data
+    fn window_kurtosis<'py>(&self, py: Python<'py>, data: PyReadonlyArray1<'py, f64>, data_type: &str) -> PyResult<F64Array<'py>> {
+        let x = data.as_slice()?;
+        let k = run(py, || self.inner.window_kurtosis(x, DataType::parse(data_type)?))?;
+        Ok(k.into_pyarray(py))
+    }
+
+    /// the parameters as used: [(name, value)], value an int or a float
+    fn params(&self, py: Python<'_>) -> PyResult<Vec<(&'static str, Py<PyAny>)>> {
+        let int = |v: usize| -> PyResult<Py<PyAny>> { Ok(v.into_pyobject(py)?.into_any().unbind()) };
+        let float = |v: f64| -> PyResult<Py<PyAny>> { Ok(v.into_pyobject(py)?.into_any().unbind()) };
+        Ok(match self.inner.params {
+            Params::Fixed { window, hop } => vec![("window", int(window)?), ("hop", int(hop)?)],
+            Params::Adaptive(p) => vec![
+                ("hop", int(p.hop)?),
+                ("min_window", int(p.min_window)?),
+                ("max_window", int(p.max_window)?),
+                ("window_step", float(p.window_step)?),
+                ("threshold", float(p.threshold)?),
+                ("initial_window", int(p.initial_window)?),
+            ],
+            Params::Custom => vec![],
+        })
+    }
+
+    /// the method: "davar", "kdtvar" or "custom"
+    #[getter]
+    fn method(&self) -> &'static str {
+        match self.inner.params {
+            Params::Fixed { .. } => "davar",
+            Params::Adaptive(_) => "kdtvar",
+            Params::Custom => "custom",
+        }
+    }
+
+    /// the longest window the schedule may hold
+    #[getter]
+    fn max_window(&self) -> usize {
+        self.inner.max_window()
+    }
+
+    /// factors(estimator, data_type, rate, taus_kind=None, taus_seconds=None) -> m
+    #[pyo3(signature = (estimator, data_type, rate, taus_kind=None, taus_seconds=None))]
+    fn factors<'py>(&self, py: Python<'py>, estimator: &str, data_type: &str, rate: f64, taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> PyResult<U64Array<'py>> {
+        let ms = run(py, || {
+            let spec = parse_taus(taus_kind, taus_seconds)?;
+            self.inner.factors(Estimator::parse(estimator)?, DataType::parse(data_type)?, rate, spec.as_ref())
+        })?;
+        Ok(ms.into_iter().map(|m| m as u64).collect::<Vec<_>>().into_pyarray(py))
+    }
+
+    /// evaluate(data, rate, data_type, estimator, taus_kind=None, taus_seconds=None,
+    /// progress=None) -> (m, taus, devs (E*T, row-major), ns)
+    #[pyo3(signature = (data, rate, data_type, estimator, taus_kind=None, taus_seconds=None, progress=None))]
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        data: PyReadonlyArray1<'py, f64>,
+        rate: f64,
+        data_type: &str,
+        estimator: &str,
+        taus_kind: Option<&str>,
+        taus_seconds: Option<Vec<f64>>,
+        progress: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<(U64Array<'py>, F64Array<'py>, F64Array<'py>, I64Array<'py>)> {
+        let x = data.as_slice()?;
+        // a few windows of a short record are a matter of microseconds
+        let small = x.len() <= 1 << 14 && self.inner.windows.len() * 16 <= 1 << 14;
+        let inner = &self.inner;
+        let out = run_ctl(py, small, progress.as_ref(), |ctl| {
+            let spec = parse_taus(taus_kind, taus_seconds)?;
+            inner.evaluate(x, rate, DataType::parse(data_type)?, Estimator::parse(estimator)?, spec.as_ref(), ctl)
+        })?;
+        let m: Vec<u64> = out.m.iter().map(|&m| m as u64).collect();
+        let (t, d, n) = surface(py, out);
+        Ok((m.into_pyarray(py), t, d, n))
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.windows.len()
+    }
 }
 
-/// schedule_adaptive(data, data_type, min_window, max_window, window_step, threshold,
-/// initial_window, hop) -> (start, length, kurtosis)
+/// default_windows(n) -> (min_window, max_window): the core's default window lengths
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
-fn schedule_adaptive<'py>(
-    py: Python<'py>,
-    data: PyReadonlyArray1<'py, f64>,
-    data_type: &str,
-    min_window: usize,
-    max_window: usize,
-    window_step: f64,
-    threshold: f64,
-    initial_window: usize,
-    hop: usize,
-) -> PyResult<(I64Array<'py>, I64Array<'py>, F64Array<'py>)> {
-    let p = Adaptive { min_window, max_window, window_step, threshold, initial_window, hop };
-    schedule_call(py, &data, data_type, move |r, lag| adaptive(r, lag, &p))
-}
-
-/// auto_threshold(data, data_type, max_window, span=None) -> float
-#[pyfunction]
-#[pyo3(signature = (data, data_type, max_window, span=None))]
-fn auto_threshold(py: Python<'_>, data: PyReadonlyArray1<'_, f64>, data_type: &str, max_window: usize, span: Option<(usize, usize)>) -> PyResult<f64> {
-    let x = data.as_slice()?;
-    run(py, || {
-        let dt = DataType::parse(data_type)?;
-        let (r, _) = kurtosis_input(x, dt)?;
-        core_auto_threshold(&r, max_window, span)
-    })
-}
-
-/// tau_factors(n_points, rate, estimator, max_m, taus_kind=None, taus_seconds=None) -> m
-#[pyfunction]
-#[pyo3(signature = (rate, max_m, taus_kind=None, taus_seconds=None))]
-fn tau_factors<'py>(py: Python<'py>, rate: f64, max_m: usize, taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> PyResult<Bound<'py, PyArray1<u64>>> {
-    let ms = run(py, || {
-        let tau0 = dynavar_core::series::check_rate(rate)?;
-        Ok(tau_spec(taus_kind, taus_seconds)?.factors(tau0, max_m))
-    })?;
-    Ok(ms.into_iter().map(|m| m as u64).collect::<Vec<_>>().into_pyarray(py))
+fn default_windows(n: usize) -> (usize, usize) {
+    dynavar_core::schedule::default_windows(n)
 }
 
 /// max_m(estimator, n_points) -> int
@@ -440,16 +514,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(static_dev, m)?)?;
     m.add_function(wrap_pyfunction!(noise_id, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
-    m.add_function(wrap_pyfunction!(fixed_windows_of, m)?)?;
-    m.add_function(wrap_pyfunction!(window_kurtosis_of, m)?)?;
-    m.add_function(wrap_pyfunction!(schedule_adaptive, m)?)?;
-    m.add_function(wrap_pyfunction!(auto_threshold, m)?)?;
-    m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(max_m, m)?)?;
+    m.add_function(wrap_pyfunction!(default_windows, m)?)?;
     m.add_function(wrap_pyfunction!(terms, m)?)?;
     m.add_function(wrap_pyfunction!(estimators, m)?)?;
     m.add_function(wrap_pyfunction!(dynamic_eval, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_class::<PySchedule>()?;
     m.add_function(wrap_pyfunction!(set_memory_limit, m)?)?;
     m.add_function(wrap_pyfunction!(memory_limit, m)?)?;
     m.add("TooLargeError", py.get_type::<TooLargeError>())?;

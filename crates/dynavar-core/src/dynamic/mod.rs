@@ -26,7 +26,6 @@ use crate::error::{CoreError, Result};
 use crate::estimator::{variance_from, Estimator, Prepared};
 use crate::plan::evaluate as evaluate_static;
 use crate::kernels::{d2_squares, d3_squares, total_reflected_fast, Points, SumN, CHUNK};
-use crate::schedule::Window;
 use crate::series::{chunk_run, DataType, Gaps, Series};
 use crate::par::{PerThread, Shared};
 use rayon::prelude::*;
@@ -38,6 +37,13 @@ mod tiles;
 use points::*;
 use prefix::*;
 use tiles::*;
+
+/// One analysis window, in input samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    pub start: usize,
+    pub len: usize,
+}
 
 /// A surface: E epochs x T taus, row-major.
 #[derive(Debug, Clone, PartialEq)]

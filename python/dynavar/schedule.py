@@ -1,0 +1,278 @@
+"""Window schedules: where each window (epoch) of a dynamic estimator lies.
+
+A :class:`Schedule` is to a dynamic estimator what :class:`scipy.signal.ShortTimeFFT` is to the
+short-time Fourier transform: it holds the windows (made and checked by the core, where they
+stay), the kurtosis that set them and the parameters as used, and evaluates any static
+estimator on every window. :func:`dynavar.davar` and :func:`dynavar.kdtvar` are the functional
+front doors; both make a schedule and evaluate it.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from . import _core
+from ._input import as_count, as_data, as_data_type, as_rate, as_record, as_taus, check_progress
+from .classes import scale_devs, totvar_bias
+from .errors import InvalidArgumentError, TooLargeError
+from .static import ESTIMATORS
+from .surface import DynamicResult, ScheduleParams
+
+
+def default_windows(n: int) -> tuple:
+    """The default window lengths for a record of n samples, as ``(min_window, max_window)``:
+    ``max_window = n // 10`` (at least 64, at most n), so that the longest window still sees a
+    tenth of the record and the surface has room for many epochs; ``min_window = max_window // 4``
+    (at least 16). A fixed schedule uses ``max_window`` as its window."""
+    return tuple(_core.default_windows(as_count("n", n, 0)))
+
+
+def _optional_count(name: str, value, minimum: int):
+    return None if value is None else as_count(name, value, minimum)
+
+
+def _number(name: str, value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise InvalidArgumentError(f"{name}={value!r} must be {what}")
+    return float(value)
+
+
+def _core_call(f, n, *args, **kwargs):
+    """A core constructor over `n` samples; a count beyond what the core can hold (no usize
+    does) is refused as the core refuses one beyond the record."""
+    try:
+        return f(*args, **kwargs)
+    except OverflowError:
+        for name, v in kwargs.items():
+            if isinstance(v, tuple) and any(x >= 2**63 for x in v):
+                raise InvalidArgumentError(f"{name}={v!r} must satisfy 0 <= start < stop <= {n}") from None
+            if isinstance(v, int) and not isinstance(v, bool) and v >= 2**63:
+                raise InvalidArgumentError(f"{name}={v} must not exceed the record ({n} samples)") from None
+        raise
+
+
+class Schedule:
+    """The windows of a dynamic estimator over a record of ``n`` samples.
+
+    Make one with :meth:`fixed` (DAVAR), :meth:`kurtosis_adaptive` (K-DTVAR) or :meth:`custom`;
+    :meth:`evaluate` gives the :class:`dynavar.DynamicResult` of any static estimator on every
+    window. The windows are made, checked and kept by the core; ``start`` and ``length`` are
+    read-only copies.
+
+    Attributes
+    ----------
+    n : int
+        Input samples the schedule covers.
+    start, length : ndarray of int64, shape (E,)
+        First sample and length (samples) of each window.
+    kurtosis : ndarray, shape (E,) or None
+        The kurtosis the adaptive rule computed for each window; ``None`` for a fixed or custom
+        schedule (:meth:`window_kurtosis` computes it from data).
+    params : ScheduleParams
+        The parameters as used (defaults resolved by the core).
+    max_window : int
+        The longest window the schedule may hold (sets the default taus).
+    data_type : str or None
+        The data type the adaptive rule read (``None`` for a fixed or custom schedule).
+
+    Examples
+    --------
+    >>> import numpy as np, dynavar
+    >>> y = np.random.default_rng(0).standard_normal(20_000)
+    >>> s = dynavar.Schedule.kurtosis_adaptive(y, min_window=500, max_window=2000, threshold=3.3)
+    >>> r = s.evaluate(y, rate=100.0)                    # K-DTVAR (TOTDEV in every window)
+    >>> r2 = s.evaluate(y, rate=100.0, estimator="mdev")  # the same windows, another estimator
+    """
+
+    def __init__(self, core, data_type=None, threshold_arg=None):
+        if not isinstance(core, _core.Schedule):
+            raise InvalidArgumentError("make a Schedule with Schedule.fixed, Schedule.kurtosis_adaptive or Schedule.custom")
+        self._core = core
+        self.data_type = data_type
+        self.start, self.length = core.windows()
+        self.start.flags.writeable = False
+        self.length.flags.writeable = False
+        self.kurtosis = core.rule_kurtosis()
+        self.params = ScheduleParams(method=core.method, **dict(core.params()))
+        if threshold_arg is not None:
+            self.params.threshold_arg = threshold_arg
+
+    @classmethod
+    def fixed(cls, n, window=None, hop=None) -> "Schedule":
+        """DAVAR's schedule: `window` samples (default ``default_windows(n)[1]``) every `hop`
+        samples (default ``max(1, window // 20)``) over `n` samples."""
+        n = as_count("n", n, 1)
+        core = _core_call(_core.Schedule.fixed, n, n, window=_optional_count("window", window, 4), hop=_optional_count("hop", hop, 1))
+        return cls(core)
+
+    @classmethod
+    def kurtosis_adaptive(
+        cls,
+        data,
+        data_type="freq",
+        *,
+        min_window=None,
+        max_window=None,
+        window_step=None,
+        threshold="auto",
+        initial_window=None,
+        hop=None,
+        reference_span=None,
+    ) -> "Schedule":
+        """K-DTVAR's schedule (Wang, Zhu and Li 2016, eq. 3) from the kurtosis of `data`.
+
+        Parameters are those of :func:`dynavar.kdtvar`; the defaults are resolved and every value
+        is checked by the core.
+        """
+        lo = _optional_count("min_window", min_window, 4)
+        arr, dt = as_record(data, lo or 4), as_data_type(data_type)
+        step = None if window_step is None else _number("window_step", window_step, "a number of samples")
+        if isinstance(threshold, str):
+            if threshold != "auto":
+                raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
+            k = None
+        else:
+            k = _number("threshold", threshold, "a number or 'auto'")
+        span = None
+        if reference_span is not None:
+            if k is not None:
+                raise InvalidArgumentError(f"reference_span={reference_span!r} applies to threshold='auto', not threshold={threshold!r}")
+            try:
+                span = tuple(as_count("reference_span", v, 0) for v in reference_span)
+                if len(span) != 2:
+                    raise ValueError
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(
+                    f"reference_span={reference_span!r} must be (start, stop) sample indices with 0 <= start < stop <= {arr.size}"
+                ) from None
+        core = _core_call(
+            _core.Schedule.kurtosis_adaptive,
+            arr.size,
+            arr,
+            dt,
+            min_window=lo,
+            max_window=_optional_count("max_window", max_window, 4),
+            window_step=step,
+            threshold=k,
+            reference_span=span,
+            initial_window=_optional_count("initial_window", initial_window, 4),
+            hop=_optional_count("hop", hop, 1),
+        )
+        return cls(core, dt, threshold)
+
+    @classmethod
+    def custom(cls, n, start, length) -> "Schedule":
+        """Windows given one by one: `start[e]` and `length[e]` in samples, each inside `n`."""
+        n = as_count("n", n, 1)
+        st = np.ascontiguousarray(start, dtype=np.int64)
+        ln = np.ascontiguousarray(length, dtype=np.int64)
+        return cls(_core.Schedule.custom(n, st, ln))
+
+    @property
+    def n(self) -> int:
+        return self._core.n
+
+    @property
+    def max_window(self) -> int:
+        return self._core.max_window
+
+    def __len__(self) -> int:
+        return len(self._core)
+
+    def __repr__(self) -> str:
+        lo, hi = (int(self.length.min()), int(self.length.max())) if len(self) else (0, 0)
+        return f"Schedule({self.params.method}: {len(self)} windows of {lo}..{hi} samples over {self.n})"
+
+    def epochs(self, rate=1.0) -> np.ndarray:
+        """Centre time of each window in seconds, ``(start + length/2) / rate``, shape (E,)."""
+        return (self.start + self.length / 2.0) / as_rate(rate)
+
+    def window_kurtosis(self, data, data_type=None) -> np.ndarray:
+        """``m4/m2^2`` of each window's rate samples of `data`, shape (E,): the rule's own values
+        for an adaptive schedule, else computed by sliding sums."""
+        dt = self._data_type(data_type)
+        if self.kurtosis is not None and dt == self.data_type:
+            return self.kurtosis
+        return self._core.window_kurtosis(as_data(data), dt)
+
+    def _data_type(self, data_type) -> str:
+        if data_type is None:
+            return self.data_type or "freq"
+        dt = as_data_type(data_type)
+        if self.data_type is not None and dt != self.data_type:
+            raise InvalidArgumentError(f"data_type={data_type!r} differs from the {self.data_type!r} data the schedule's kurtosis was read from")
+        return dt
+
+    def evaluate(self, data, rate=1.0, data_type=None, *, estimator=None, taus=None, bias_correction=False, progress=None) -> DynamicResult:
+        """`estimator` on every window of `data`.
+
+        Parameters
+        ----------
+        data : array_like, shape (n,)
+            The record the schedule covers (rate or angle samples; NaN marks a missing sample).
+        rate : float, default 1.0
+            Sampling rate in Hz.
+        data_type : {"freq", "rate", "phase", "angle"}, optional
+            Default: the data type the adaptive rule read, else "freq".
+        estimator : str, optional
+            Any static estimator name; default "totdev" for an adaptive schedule (K-DTVAR),
+            "oadev" otherwise (DAVAR).
+        taus : {"octave", "decade", "all"} or array_like of float, optional
+            Averaging times; default octave up to ``max_window/4`` samples. Resolved by the core
+            in the same call as the evaluation.
+        bias_correction : bool, default False
+            For "totdev": divide each window's TOTVAR by ``1 - a tau/T_window`` for the noise
+            classes of the whole record.
+        progress : callable or True, optional
+            As for :func:`dynavar.davar`.
+
+        Returns
+        -------
+        DynamicResult
+            ``devs[e]`` equals ``estimator(data[start[e]:start[e]+length[e]])`` at the same taus.
+        """
+        arr, r = as_data(data), as_rate(rate)
+        dt = self._data_type(data_type)
+        if estimator is None:
+            estimator = "totdev" if self.params.method == "kdtvar" else "oadev"
+        if estimator not in ESTIMATORS:
+            raise InvalidArgumentError(f"estimator={estimator!r} is not one of {', '.join(map(repr, ESTIMATORS))}")
+        if bias_correction and estimator != "totdev":
+            raise InvalidArgumentError(f"bias_correction=True applies to estimator='totdev', not {estimator!r}")
+        kind, seconds = (None, None) if taus is None else as_taus(taus)
+        cb = check_progress(progress, self.params.method)
+        try:
+            m, t, devs, ns = self._core.evaluate(arr, r, dt, estimator, kind, seconds, cb)
+        except TooLargeError as exc:
+            given = ", ".join(f"{k}={self.params[k]}" for k in ("window", "min_window", "max_window", "hop") if k in self.params)
+            raise TooLargeError(
+                f"{exc} (from {given}, taus={taus!r}: {len(self)} epochs x taus); "
+                "raise hop, choose fewer taus, or dynavar.set_memory_limit() to allow more"
+            ) from None
+        E = len(self)
+        res = DynamicResult(
+            epochs=self.epochs(r),
+            start=self.start,
+            length=self.length,
+            taus=t,
+            devs=devs.reshape(E, len(m)),
+            ns=ns.reshape(E, len(m)),
+            _kurtosis=self.kurtosis if dt == self.data_type else None,
+            _schedule=self._core,
+            m=m.astype(np.int64),
+            estimator=estimator,
+            rate=r,
+            data_type=dt,
+            params=ScheduleParams(**{f: getattr(self.params, f) for f in self.params.__dataclass_fields__}),
+            _data=arr,
+        )
+        if bias_correction:
+            alpha = res.alpha  # the whole record's classes at the surface's taus
+            T = self.length / r
+            bias = np.array([totvar_bias(alpha, t, Te) for Te in T])
+            res.devs = scale_devs(res.devs, 1.0 / np.sqrt(bias))
+            res.bias_corrected = True
+            res.params.bias_alpha = alpha.tolist()
+        return res
