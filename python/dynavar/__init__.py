@@ -9,6 +9,7 @@ from ._core import __version__
 from .confidence import Confidence, confidence
 from .dynamic import DynamicResult, davar, kdtvar
 from .schedule import Schedule
+from .stream import DavarStream, KdtvarStream
 from .noise import NoiseFit, fit_noise
 from . import io, simulate
 from .analysis import Analysis, analyze
@@ -39,6 +40,8 @@ __all__ = [
     "kdtvar",
     "DynamicResult",
     "Schedule",
+    "DavarStream",
+    "KdtvarStream",
     "fit_noise",
     "NoiseFit",
     "simulate",

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import _core
+from .errors import InvalidArgumentError
 from .classes import Confidence, check_alpha, check_level, dynamic_edf, interval, noise_classes
 
 
@@ -95,6 +96,9 @@ class DynamicResult:
         ``"freq"`` (rate) or ``"phase"`` (angle).
     params : ScheduleParams
         The schedule's parameters as used (method, windows, hop, threshold, window_step).
+    fit : NoiseFit or None
+        The IEEE-952 coefficients of every epoch, when a stream was asked for them (``fit=``);
+        else None (:meth:`fit_noise` computes them).
     """
 
     epochs: np.ndarray
@@ -110,6 +114,7 @@ class DynamicResult:
     params: ScheduleParams = field(default_factory=lambda: ScheduleParams("custom", 1))
     bias_corrected: bool = False
     _data: np.ndarray | None = field(default=None, repr=False)
+    fit: object = None
     _kurtosis: np.ndarray | None = field(default=None, repr=False)
     _schedule: object = field(default=None, repr=False)
     _alpha: np.ndarray | None = field(default=None, repr=False)
@@ -133,7 +138,12 @@ class DynamicResult:
 
     def window(self, e: int) -> np.ndarray:
         """The samples of epoch `e` (a view into the analysed data)."""
-        return self._data[self.start[e] : self.start[e] + self.length[e]]
+        return self._samples()[self.start[e] : self.start[e] + self.length[e]]
+
+    def _samples(self) -> np.ndarray:
+        if self._data is None:
+            raise InvalidArgumentError("this result holds no samples (a stream's result keeps only its surface)")
+        return self._data
 
     def edf(self, alpha=None) -> np.ndarray:
         """Equivalent degrees of freedom of every value, shape (E, T); see
@@ -145,7 +155,7 @@ class DynamicResult:
         """Noise class of the whole record at each tau, shape (T,): identified once from the
         analysed data and kept (the EDF, the intervals and the bias correction use it)."""
         if self._alpha is None:
-            self._alpha = noise_classes(self._data, self.rate, self.data_type, self.m, self.estimator)
+            self._alpha = noise_classes(self._samples(), self.rate, self.data_type, self.m, self.estimator)
         return self._alpha
 
     def confidence(self, level: float = 0.683, alpha=None):

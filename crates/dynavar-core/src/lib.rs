@@ -64,6 +64,7 @@ pub mod running;
 pub mod schedule;
 pub mod series;
 pub mod simulate;
+pub mod stream;
 pub mod taus;
 mod testutil;
 

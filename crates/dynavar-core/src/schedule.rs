@@ -189,25 +189,10 @@ impl Schedule {
         Ok(())
     }
 
-    /// The averaging factors every window is evaluated at: `taus` (default octave up to
-    /// `max_window / 4`, Stable32's rule for the dynamic plot) within what `est` allows in the
-    /// longest window. Refused when none remains.
+    /// The averaging factors every window is evaluated at ([`dynamic_factors`] for the longest
+    /// window).
     pub fn factors(&self, est: Estimator, dt: DataType, rate: f64, taus: Option<&TauSpec>) -> Result<Vec<usize>> {
-        let tau0 = crate::series::check_rate(rate)?;
-        let wmax = self.max_window();
-        let points = if dt == DataType::Rate { wmax + 1 } else { wmax };
-        let mut limit = est.max_m(points);
-        let ms = match taus {
-            None => {
-                limit = limit.min((wmax / 4).max(1));
-                TauSpec::Octave.factors(tau0, limit)
-            }
-            Some(spec) => spec.factors(tau0, limit),
-        };
-        if ms.is_empty() {
-            return Err(CoreError::invalid("taus", describe(taus), format!("leave no averaging time a window of {wmax} samples can hold")));
-        }
-        Ok(ms)
+        dynamic_factors(est, dt, rate, self.max_window(), taus)
     }
 
     /// `est` on every window of `data` at the taus of [`Schedule::factors`].
@@ -216,6 +201,26 @@ impl Schedule {
         let ms = self.factors(est, dt, rate, taus)?;
         evaluate_data(data, rate, dt, est, &ms, &self.windows, ctl)
     }
+}
+
+/// The averaging factors of a dynamic estimator whose longest window holds `wmax` input
+/// samples: `taus` (default octave up to `wmax / 4`, Stable32's rule for the dynamic plot)
+/// within what `est` allows in that window. Refused when none remains.
+pub fn dynamic_factors(est: Estimator, dt: DataType, rate: f64, wmax: usize, taus: Option<&TauSpec>) -> Result<Vec<usize>> {
+    let tau0 = crate::series::check_rate(rate)?;
+    let points = if dt == DataType::Rate { wmax + 1 } else { wmax };
+    let mut limit = est.max_m(points);
+    let ms = match taus {
+        None => {
+            limit = limit.min((wmax / 4).max(1));
+            TauSpec::Octave.factors(tau0, limit)
+        }
+        Some(spec) => spec.factors(tau0, limit),
+    };
+    if ms.is_empty() {
+        return Err(CoreError::invalid("taus", describe(taus), format!("leave no averaging time a window of {wmax} samples can hold")));
+    }
+    Ok(ms)
 }
 
 fn describe(taus: Option<&TauSpec>) -> String {

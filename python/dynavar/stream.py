@@ -1,0 +1,282 @@
+"""Dynamic estimators on a stream of samples: real-time DAVAR and K-DTVAR in bounded memory.
+
+A stream takes samples in chunks of any size (``push``) and returns, for each chunk, a
+:class:`dynavar.DynamicResult` holding the epochs that chunk completed (possibly none). The
+concatenation of everything pushed out equals :func:`dynavar.davar` / :func:`dynavar.kdtvar` on
+the concatenated samples: windows and kurtosis exactly, deviations to rounding (1e-12), whatever
+the chunking. The core keeps only the samples a window still to come may read (the longest
+window plus a hop and a chunk).
+
+**Calibration span.** A stream holds its first ``calibration`` rate samples (default three times
+the longest window) before it emits anything: the noise classes of the record, which set the
+EDF, the confidence intervals and the IEEE-952 fit weights of every epoch, are identified on
+them, and K-DTVAR's ``threshold="auto"`` is computed on them (mean + 2 sd of the kurtosis of its
+non-overlapping ``max_window`` windows). The batch call with ``reference_span=(0, calibration)``
+uses the same threshold. A record that ends before its span comes out at :meth:`close`.
+
+**Checkpoints.** ``state()`` returns bytes (versioned, checksummed); ``Cls.restore(b)``
+continues exactly, with the same numbers as never stopping.
+"""
+
+from __future__ import annotations
+
+import json
+import numbers
+import struct
+import zlib
+
+import numpy as np
+
+from . import _core
+from ._input import as_count, as_data, as_data_type, as_rate, as_taus
+from .classes import noise_classes
+from .errors import InvalidArgumentError
+from .static import ESTIMATORS
+from .surface import DynamicResult, ScheduleParams
+
+_MAGIC = b"DYNVPY\x00\x01"
+
+
+def _estimator(name) -> str:
+    if name not in ESTIMATORS:
+        raise InvalidArgumentError(f"estimator={name!r} is not one of {', '.join(map(repr, ESTIMATORS))}")
+    return name
+
+
+def _fit_options(fit):
+    if fit is None:
+        return None
+    if not isinstance(fit, dict) or set(fit) - {"units", "terms", "method"}:
+        raise InvalidArgumentError(f"fit={fit!r} must be None or a dict with keys among 'units', 'terms', 'method'")
+    return dict(fit)
+
+
+class _Stream:
+    """What the two streams share: the core stream, the noise classes, the results."""
+
+    method = ""
+
+    def __init__(self, core, fit=None, alpha=None, threshold_arg=None):
+        self._core = core
+        self._fit = _fit_options(fit)
+        self._alpha = None if alpha is None else np.asarray(alpha, dtype=np.int64)
+        self._threshold_arg = threshold_arg
+        self._m = core.factors().astype(np.int64)
+        self._taus = self._m / core.rate
+
+    @property
+    def rate(self) -> float:
+        """Sampling rate in Hz."""
+        return self._core.rate
+
+    @property
+    def data_type(self) -> str:
+        return self._core.data_type
+
+    @property
+    def estimator(self) -> str:
+        return self._core.estimator
+
+    @property
+    def taus(self) -> np.ndarray:
+        """Averaging times of every epoch in seconds, shape (T,)."""
+        return self._taus
+
+    @property
+    def samples(self) -> int:
+        """Input samples pushed so far."""
+        return self._core.samples
+
+    @property
+    def buffered(self) -> int:
+        """Samples the stream holds now (its working set)."""
+        return self._core.buffered
+
+    @property
+    def calibration(self) -> int:
+        """Rate samples of the calibration span."""
+        return self._core.calibration
+
+    @property
+    def alpha(self) -> np.ndarray | None:
+        """Noise class at each tau, identified on the calibration span (None before it)."""
+        return self._alpha
+
+    @property
+    def params(self) -> ScheduleParams:
+        """The schedule's parameters as used (the threshold once known)."""
+        p = ScheduleParams(method=self.method, **dict(self._core.params()))
+        if self._threshold_arg is not None:
+            p.threshold_arg = self._threshold_arg
+        return p
+
+    def push(self, chunk) -> DynamicResult:
+        """Append `chunk` (rate or angle samples, NaN for a missing sample) and return the epochs
+        it completed as a :class:`dynavar.DynamicResult` (E may be 0). With ``fit=`` given at
+        construction, ``result.fit`` holds their IEEE-952 coefficients."""
+        arr = as_data(chunk, "chunk")
+        return self._result(*self._core.push(arr))
+
+    def close(self) -> DynamicResult:
+        """End of the stream: nothing new, unless the record ended before its calibration span,
+        in which case the span is all there was and its epochs come out now."""
+        return self._result(*self._core.close())
+
+    def _result(self, start, length, kurt, devs, ns) -> DynamicResult:
+        if self._alpha is None:
+            calib = self._core.calibration_samples()
+            if calib is not None:
+                self._alpha = noise_classes(calib, self.rate, self.data_type, self._m, self.estimator)
+        E, T = len(start), len(self._m)
+        res = DynamicResult(
+            epochs=(start + length / 2.0) / self.rate,
+            start=start,
+            length=length,
+            taus=self._taus,
+            devs=devs.reshape(E, T),
+            ns=ns.reshape(E, T),
+            m=self._m,
+            estimator=self.estimator,
+            rate=self.rate,
+            data_type=self.data_type,
+            params=self.params,
+            _kurtosis=kurt,
+            _alpha=self._alpha,
+        )
+        if self._fit is not None and E:
+            res.fit = res.fit_noise(**self._fit)
+        return res
+
+    def state(self) -> bytes:
+        """The stream's state as bytes: versioned and checksummed; :meth:`restore` continues
+        from it exactly."""
+        extra = json.dumps(
+            {
+                "class": type(self).__name__,
+                "fit": self._fit,
+                "alpha": None if self._alpha is None else self._alpha.tolist(),
+                "threshold_arg": self._threshold_arg,
+            }
+        ).encode()
+        core = self._core.state()
+        head = _MAGIC + struct.pack("<II", len(extra), zlib.crc32(extra))
+        return head + extra + core
+
+    @classmethod
+    def restore(cls, state) -> "_Stream":
+        """A stream continued from :meth:`state`'s bytes. A state that is not a dynavar stream
+        state, is corrupted, or belongs to the other stream class is refused."""
+        if not isinstance(state, (bytes, bytearray, memoryview)):
+            raise InvalidArgumentError(f"state must be the bytes state() returned, got {type(state).__name__}")
+        b = bytes(state)
+        n = len(_MAGIC) + 8
+        if len(b) < n or b[: len(_MAGIC)] != _MAGIC:
+            raise InvalidArgumentError("state=<bytes> is not a dynavar stream state")
+        size, crc = struct.unpack("<II", b[len(_MAGIC) : n])
+        extra = b[n : n + size]
+        if len(extra) != size or zlib.crc32(extra) != crc:
+            raise InvalidArgumentError("state=<bytes> is corrupted (checksum mismatch)")
+        meta = json.loads(extra)
+        if meta["class"] != cls.__name__:
+            raise InvalidArgumentError(f"state=<bytes> is the state of a {meta['class']}, not of a {cls.__name__}")
+        core = _core.Stream.restore(b[n + size :])
+        obj = cls.__new__(cls)
+        _Stream.__init__(obj, core, meta["fit"], meta["alpha"], meta["threshold_arg"])
+        return obj
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.estimator}, {self.samples} samples in, {self._core.epochs} epochs out, {self.buffered} held)"
+
+
+def _optional(name, value, minimum):
+    return None if value is None else as_count(name, value, minimum)
+
+
+def _taus(taus):
+    return (None, None) if taus is None else as_taus(taus)
+
+
+class DavarStream(_Stream):
+    """DAVAR on a stream: a static estimator on fixed windows as samples arrive.
+
+    Parameters
+    ----------
+    rate : float
+        Sampling rate in Hz.
+    data_type : {"freq", "rate", "phase", "angle"}, default "freq"
+    window : int
+        Window length in samples.
+    hop : int, optional
+        Samples between consecutive windows; default ``max(1, window // 20)``.
+    estimator : str, default "oadev"
+    taus : optional
+        As for :func:`dynavar.davar` (default octave up to ``window/4``).
+    calibration : int, optional
+        Rate samples of the calibration span (module docstring); default ``3 * window``.
+    fit : dict, optional
+        ``dict(units=..., terms=..., method=...)``: every result gets ``fit``, the IEEE-952
+        coefficients of its epochs (:meth:`dynavar.DynamicResult.fit_noise`).
+
+    Examples
+    --------
+    >>> s = dynavar.DavarStream(100.0, window=4096)
+    >>> for chunk in chunks:              # doctest: +SKIP
+    ...     r = s.push(chunk)             # the epochs this chunk completed
+    """
+
+    method = "davar"
+
+    def __init__(self, rate, data_type="freq", *, window, hop=None, estimator="oadev", taus=None, calibration=None, fit=None):
+        kind, seconds = _taus(taus)
+        core = _core.Stream.fixed(
+            as_rate(rate), as_data_type(data_type), _estimator(estimator), as_count("window", window, 4),
+            _optional("hop", hop, 1), _optional("calibration", calibration, 1), kind, seconds,
+        )
+        super().__init__(core, fit)
+
+
+class KdtvarStream(_Stream):
+    """K-DTVAR on a stream: the kurtosis-adaptive window (Wang, Zhu and Li 2016, eq. 3) as
+    samples arrive, for real-time tracking of the noise coefficients.
+
+    Parameters
+    ----------
+    rate : float
+        Sampling rate in Hz.
+    data_type : {"freq", "rate", "phase", "angle"}, default "freq"
+    min_window, max_window : int
+        Bounds of the window length in samples (required: a stream has no record length to take
+        defaults from).
+    window_step, initial_window, hop, estimator, taus
+        As for :func:`dynavar.kdtvar`.
+    threshold : float or "auto", default "auto"
+        ``"auto"`` is computed on the calibration span.
+    calibration : int, optional
+        Rate samples of the calibration span; default ``3 * max_window``.
+    fit : dict, optional
+        As for :class:`DavarStream`.
+    """
+
+    method = "kdtvar"
+
+    def __init__(self, rate, data_type="freq", *, min_window, max_window, window_step=None, threshold="auto",
+                 initial_window=None, hop=None, estimator="totdev", taus=None, calibration=None, fit=None):
+        if isinstance(threshold, str):
+            if threshold != "auto":
+                raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
+            k = None
+        elif isinstance(threshold, bool) or not isinstance(threshold, (numbers.Real, np.floating, np.integer)):
+            raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
+        else:
+            k = float(threshold)
+        if window_step is not None and (isinstance(window_step, bool) or not isinstance(window_step, (numbers.Real, np.floating, np.integer))):
+            raise InvalidArgumentError(f"window_step={window_step!r} must be a number of samples")
+        kind, seconds = _taus(taus)
+        core = _core.Stream.adaptive(
+            as_rate(rate), as_data_type(data_type), _estimator(estimator),
+            as_count("min_window", min_window, 4), as_count("max_window", max_window, 4),
+            None if window_step is None else float(window_step), k,
+            _optional("initial_window", initial_window, 4), _optional("hop", hop, 1),
+            _optional("calibration", calibration, 1), kind, seconds,
+        )
+        super().__init__(core, fit, threshold_arg=threshold)
