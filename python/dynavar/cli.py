@@ -1,4 +1,4 @@
-"""The ``dynavar`` command line: ``analyze``, ``simulate`` and ``demo``.
+"""The ``dynavar`` command line: ``analyze``, ``simulate``, ``demo`` and ``watch``.
 
 Exit status 0 on success; 2 on bad input, with one line on stderr that says what and where;
 130 when interrupted. Nothing half-written is left in the output directory.
@@ -127,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int, default=1)
     d.add_argument("--out", default="dynavar-demo", help="output directory (default: dynavar-demo)")
     d.set_defaults(func=_demo)
+    from .watch import add_parser as add_watch
+
+    add_watch(sub)
     return p
 
 

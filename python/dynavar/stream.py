@@ -88,6 +88,11 @@ class _Stream:
         return self._core.samples
 
     @property
+    def emitted(self) -> int:
+        """Epochs emitted so far."""
+        return self._core.epochs
+
+    @property
     def buffered(self) -> int:
         """Samples the stream holds now (its working set)."""
         return self._core.buffered

@@ -1,0 +1,215 @@
+"""``dynavar watch``: K-DTVAR (or DAVAR) on samples as they arrive, one JSON line per epoch.
+
+Samples come one line each on stdin, or from a growing file (``--follow FILE``, read as it is
+written, as ``tail -f`` does). A line holds one number, or several separated by commas, tabs or
+spaces (``--column`` says which: a 1-based number, or a name from a header line). Lines that do
+not parse are counted, skipped and reported on stderr; past ``--max-bad`` of them the run stops
+with exit status 2. ``--state FILE`` resumes from a checkpoint written by an earlier run (with
+its parameters) and writes the checkpoint back at the end, also on Ctrl-C (exit status 130);
+the checkpoint is written beside the file and moved over it, so it is never half-written.
+
+Each completed epoch is one line on stdout::
+
+    {"time_s": 61.4, "start": 4096, "length": 8192, "kurtosis": 3.02,
+     "coefficients": {"N": {"value": ..., "uncertainty": ..., "unit": "deg/sqrt(h)"}, ...}}
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import re
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+from .stream import DavarStream, KdtvarStream
+from .units import check_units, parse_unit
+
+_SPLIT = re.compile(r"[,;\t ]+")
+
+
+class WatchError(InvalidArgumentError):
+    """Bad input to ``dynavar watch`` (exit status 2)."""
+
+
+def lines(args):
+    """The input lines: stdin, or the followed file (polled every 0.2 s at its end)."""
+    if args.follow is None:
+        yield from sys.stdin
+        return
+    with open(args.follow, encoding="utf-8", errors="replace") as f:
+        while True:
+            line = f.readline()
+            if line:
+                yield line
+            else:
+                time.sleep(0.2)
+
+
+def _stream(args):
+    if args.state and pathlib.Path(args.state).exists():
+        blob = pathlib.Path(args.state).read_bytes()
+        cls = DavarStream if args.method == "davar" else KdtvarStream
+        return cls.restore(blob)
+    unit = parse_unit(args.units)
+    if unit is None:
+        check_units(args.units)  # raises naming the accepted units
+    dt = "phase" if unit.data_type == "phase" else "freq"
+    fit = dict(units=check_units(args.units), terms=args.terms)
+    threshold = args.threshold
+    if threshold != "auto":
+        try:
+            threshold = float(threshold)
+        except ValueError:
+            raise WatchError(f"--threshold={args.threshold!r} must be a number or 'auto'") from None
+    if args.method == "davar":
+        if args.window is None:
+            raise WatchError("--method davar needs --window (samples)")
+        return DavarStream(args.rate, dt, window=args.window, hop=args.hop, calibration=args.calibration, fit=fit)
+    if args.min_window is None or args.max_window is None:
+        raise WatchError("a stream has no record length to take window defaults from: pass --min-window and --max-window (samples)")
+    return KdtvarStream(args.rate, dt, min_window=args.min_window, max_window=args.max_window, window_step=args.window_step,
+                        threshold=threshold, hop=args.hop, calibration=args.calibration, fit=fit)
+
+
+def _number(x) -> float | None:
+    x = float(x)
+    return None if math.isnan(x) else x
+
+
+def epoch_lines(res):
+    """One JSON-ready dict per epoch of a stream result."""
+    f = res.fit
+    for e in range(len(res.epochs)):
+        coef = {}
+        if f is not None:
+            for t in f.terms:
+                coef[t] = {"value": _number(getattr(f, t)[e]), "uncertainty": _number(f.uncertainty[t][e]), "unit": f.units[t]}
+        yield {"time_s": float(res.epochs[e]), "start": int(res.start[e]), "length": int(res.length[e]),
+               "kurtosis": _number(res.kurtosis[e]), "coefficients": coef}
+
+
+class _Reader:
+    """Samples from lines: one column chosen, bad lines counted."""
+
+    def __init__(self, column, max_bad):
+        self.column, self.max_bad = column, max_bad
+        self.index = None if column is None else (int(column) - 1 if str(column).isdigit() else None)
+        self.bad = 0
+        self.first_bad = None
+        self.seen = 0
+
+    def value(self, line: str):
+        self.seen += 1
+        text = line.strip()
+        if not text or text.startswith("#"):
+            return None
+        cells = _SPLIT.split(text)
+        if self.index is None and self.column is not None:
+            if self.column in cells:  # the header names the column
+                self.index = cells.index(self.column)
+                return None
+            raise WatchError(f"--column={self.column!r}: line {self.seen} is not a header naming it; columns are {cells}")
+        if self.index is None:
+            if len(cells) > 1:
+                raise WatchError(f"line {self.seen} holds {len(cells)} columns; pass --column (a 1-based number or a header name)")
+            self.index = 0
+        try:
+            v = float(cells[self.index])
+            if math.isinf(v):
+                raise ValueError
+            return v
+        except (ValueError, IndexError):
+            self.bad += 1
+            self.first_bad = self.first_bad or (self.seen, text[:60])
+            if self.bad > self.max_bad:
+                raise WatchError(f"more than --max-bad={self.max_bad} lines could not be read (first: line {self.first_bad[0]}: {self.first_bad[1]!r})") from None
+            return None
+
+
+def run(args) -> int:
+    s = _stream(args)
+    reader = _Reader(args.column, args.max_bad)
+    out = sys.stdout
+    pending: list = []
+    # Ctrl-C during a push and its lines is held until they are out: no epoch is lost or
+    # written twice, and the checkpoint matches what was written
+    busy = {"now": False, "stopped": False}
+
+    def on_interrupt(signum, frame):
+        if busy["now"]:
+            busy["stopped"] = True
+        else:
+            raise KeyboardInterrupt
+
+    def flush():
+        if pending:
+            busy["now"] = True
+            values = np.array(pending)
+            pending.clear()
+            for d in epoch_lines(s.push(values)):
+                out.write(json.dumps(d) + "\n")
+            out.flush()
+            busy["now"] = False
+            if busy["stopped"]:
+                raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_interrupt) if threading.current_thread() is threading.main_thread() else None
+    interrupted = False
+    try:
+        for line in lines(args):
+            v = reader.value(line)
+            if v is not None:
+                pending.append(v)
+                if len(pending) >= args.chunk:
+                    flush()
+        flush()
+        for d in epoch_lines(s.close()):
+            out.write(json.dumps(d) + "\n")
+    except KeyboardInterrupt:
+        interrupted = True
+        busy["stopped"] = False
+        flush()
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+        if args.state:
+            path = pathlib.Path(args.state)
+            tmp = path.with_name(path.name + ".part")
+            tmp.write_bytes(s.state())
+            os.replace(tmp, path)
+    if reader.bad:
+        sys.stderr.write(f"dynavar: note: {reader.bad} line(s) could not be read and were skipped "
+                         f"(first: line {reader.first_bad[0]}: {reader.first_bad[1]!r})\n")
+    if interrupted:
+        sys.stderr.write("\ndynavar: interrupted; the epochs so far were written" + (" and the state saved\n" if args.state else "\n"))
+        return 130
+    return 0
+
+
+def add_parser(sub) -> None:
+    w = sub.add_parser("watch", help="K-DTVAR on samples as they arrive (stdin or a growing file), one JSON line per epoch")
+    w.add_argument("--rate", type=float, required=True, help="sampling rate in Hz")
+    w.add_argument("--units", required=True, help="unit of the samples: deg/s, deg/h, rad/s, m/s^2, g; deg, rad for angles; 1")
+    w.add_argument("--column", help="1-based column number, or the name in a header line (default: the only column)")
+    w.add_argument("--follow", metavar="FILE", help="read FILE as it grows instead of stdin")
+    w.add_argument("--method", choices=["kdtvar", "davar"], default="kdtvar")
+    w.add_argument("--window", type=int, help="DAVAR window in samples")
+    w.add_argument("--min-window", type=int)
+    w.add_argument("--max-window", type=int)
+    w.add_argument("--window-step", type=float)
+    w.add_argument("--threshold", default="auto", help="kurtosis threshold k, or 'auto' (from the calibration span)")
+    w.add_argument("--hop", type=int)
+    w.add_argument("--calibration", type=int, help="samples of the calibration span (default: 3 x the longest window)")
+    w.add_argument("--terms", default="QNBKR", help="IEEE-952 terms to fit per epoch (default QNBKR)")
+    w.add_argument("--chunk", type=int, default=256, help="samples gathered before each push (latency vs overhead; default 256)")
+    w.add_argument("--max-bad", type=int, default=100, help="unreadable lines tolerated (default 100)")
+    w.add_argument("--state", metavar="FILE", help="checkpoint: resume from FILE if it exists, write it at the end")
+    w.set_defaults(func=run)

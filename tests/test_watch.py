@@ -1,0 +1,111 @@
+"""``dynavar watch``: a simulated record piped through the command gives, line by line, the batch
+call's epochs and coefficients; checkpoints resume; bad lines are counted; Ctrl-C exits 130."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import dynavar
+
+ARGS = ["--rate", "100", "--units", "deg/s", "--min-window", "500", "--max-window", "2000", "--terms", "NBK"]
+
+
+def watch(args, text, **kw):
+    return subprocess.run([sys.executable, "-m", "dynavar.cli", "watch", *args], input=text, capture_output=True, text=True, timeout=300, **kw)
+
+
+@pytest.fixture(scope="module")
+def record():
+    y = 0.01 * np.random.default_rng(2).standard_normal(24_000)
+    y[9000:13000] *= 3.0
+    return y
+
+
+def as_text(y):
+    return "".join(f"{v:.17g}\n" for v in y)
+
+
+def test_every_line_is_the_batch_epoch(record):
+    r = watch(ARGS, as_text(record))
+    assert r.returncode == 0, r.stderr
+    got = [json.loads(line) for line in r.stdout.splitlines()]
+    batch = dynavar.kdtvar(record, 100.0, min_window=500, max_window=2000, reference_span=(0, 6000))
+    alpha = dynavar.classes.noise_classes(record[:6000], 100.0, "freq", batch.m, "totdev")
+    fit = batch.fit_noise(units="deg/s", terms="NBK", alpha=alpha)
+    assert len(got) == len(batch.epochs)
+    for e, d in enumerate(got):
+        assert d["start"] == batch.start[e] and d["length"] == batch.length[e]
+        assert d["time_s"] == pytest.approx(batch.epochs[e], rel=1e-15)
+        assert d["kurtosis"] == batch.kurtosis[e]
+        for t in "NBK":
+            assert d["coefficients"][t]["unit"] == fit.units[t]
+            assert d["coefficients"][t]["value"] == pytest.approx(getattr(fit, t)[e], rel=1e-9, abs=1e-300)
+
+
+def test_state_resumes_where_the_first_run_stopped(record, tmp_path):
+    state = tmp_path / "s.bin"
+    one = watch(ARGS, as_text(record))
+    a = watch(ARGS + ["--state", str(state)], as_text(record[:10_001]))
+    b = watch(ARGS + ["--state", str(state)], as_text(record[10_001:]))
+    assert a.returncode == b.returncode == 0
+    got = [json.loads(line) for line in (a.stdout + b.stdout).splitlines()]
+    want = [json.loads(line) for line in one.stdout.splitlines()]
+    assert len(got) == len(want) > 100
+    for g, w in zip(got, want):
+        # windows and kurtosis exactly; values to rounding (the pushes cut the samples elsewhere)
+        assert (g["start"], g["length"], g["kurtosis"], g["time_s"]) == (w["start"], w["length"], w["kurtosis"], w["time_s"])
+        for t in "NBK":
+            assert g["coefficients"][t]["value"] == pytest.approx(w["coefficients"][t]["value"], rel=1e-9, abs=1e-300)
+    assert state.exists() and not (tmp_path / "s.bin.part").exists()
+
+
+def test_bad_lines_counted_and_limited(record):
+    text = as_text(record[:5000]) + "oops\n\n# a comment\n1.0x\n" + as_text(record[5000:8000])
+    r = watch(ARGS, text)
+    assert r.returncode == 0
+    assert "2 line(s) could not be read and were skipped (first: line 5001: 'oops')" in r.stderr
+    r = watch(ARGS + ["--max-bad", "1"], text)
+    assert r.returncode == 2 and "more than --max-bad=1 lines" in r.stderr
+
+
+def test_columns_and_refusals(record):
+    two = "".join(f"{i},{v:.17g}\n" for i, v in enumerate(record[:7000]))
+    r = watch(ARGS, two)
+    assert r.returncode == 2 and "holds 2 columns; pass --column" in r.stderr
+    one = watch(ARGS, as_text(record[:7000]))
+    by_number = watch(ARGS + ["--column", "2"], two)
+    by_name = watch(ARGS + ["--column", "rate"], "index,rate\n" + two)
+    assert by_number.stdout == one.stdout == by_name.stdout and one.stdout
+    r = watch(["--rate", "100", "--min-window", "500", "--max-window", "2000"], as_text(record[:10]))
+    assert r.returncode == 2 and "--units" in r.stderr  # never assumed
+    r = watch(["--rate", "100", "--units", "deg/s"], as_text(record[:10]))
+    assert r.returncode == 2 and "pass --min-window and --max-window" in r.stderr
+    r = watch(["--rate", "100", "--units", "furlong"], as_text(record[:10]))
+    assert r.returncode == 2 and "units='furlong' is not a known unit" in r.stderr
+
+
+def test_ctrl_c_flushes_saves_and_exits_130(record, tmp_path):
+    src, state = tmp_path / "live.txt", tmp_path / "s.bin"
+    src.write_text(as_text(record[:8000]))
+    lines_out = tmp_path / "out.jsonl"
+    with open(lines_out, "w") as sink:
+        p = subprocess.Popen([sys.executable, "-m", "dynavar.cli", "watch", *ARGS, "--follow", str(src), "--state", str(state)],
+                             stdout=sink, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while lines_out.stat().st_size == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)  # epochs are coming out
+        time.sleep(3.0)  # the rest of the file is read; the command waits for more
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    out = lines_out.read_text()
+    assert json.loads(out.splitlines()[0])["start"] == 0
+    assert p.returncode == 130, err
+    assert "interrupted" in err and state.exists()
+    s = dynavar.KdtvarStream.restore(state.read_bytes())
+    assert s.samples == 8000
+    assert len(out.splitlines()) == s.emitted  # every epoch written once, none lost
