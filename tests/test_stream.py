@@ -152,3 +152,45 @@ def test_an_infinite_sample_is_refused_with_its_index_and_not_kept():
     with pytest.raises(dynavar.NonFiniteError, match=r"data\[253\]=inf"):
         s.push(np.array([0.0, 1.0, 2.0, np.inf]))
     assert s.samples == 250
+
+
+@pytest.mark.parametrize("estimator", ["oadev", "adev", "mdev", "tdev", "ohdev", "hdev"])
+@pytest.mark.parametrize("data_type", ["freq", "phase"])
+def test_static_stream_is_the_batch_curve(estimator, data_type):
+    y = record(20_000, angle=data_type == "phase")
+    s = dynavar.StaticStream(4.0, data_type, estimator=estimator, taus="all", max_tau=100.0)
+    for c in np.array_split(y, 61):
+        s.push(c)
+    got = s.result()
+    want = getattr(dynavar, estimator)(y, 4.0, data_type, taus=got.taus)
+    np.testing.assert_array_equal(got.m, want.m)
+    np.testing.assert_array_equal(got.ns, want.ns)
+    np.testing.assert_allclose(got.devs, want.devs, rtol=1e-12)
+
+
+def test_static_stream_against_allantools():
+    allantools = pytest.importorskip("allantools")
+    y = np.random.default_rng(8).standard_normal(5000)
+    s = dynavar.StaticStream(1.0, taus="octave", max_tau=512)
+    for c in np.array_split(y, 9):
+        s.push(c)
+    r = s.result()
+    t, d, _, n = allantools.oadev(y, rate=1.0, data_type="freq", taus=r.taus)
+    np.testing.assert_allclose(r.devs, d, rtol=1e-10)
+    # the curve so far grows its taus with the record, as the batch call's would
+    part = dynavar.StaticStream(1.0, taus="octave", max_tau=512)
+    part.push(y[:100])
+    assert part.result().m.max() == 32
+
+
+def test_static_stream_refusals():
+    with pytest.raises(dynavar.InvalidArgumentError, match="cannot be streamed"):
+        dynavar.StaticStream(1.0, estimator="totdev", max_tau=10)
+    with pytest.raises(dynavar.InvalidArgumentError, match="needs max_tau"):
+        dynavar.StaticStream(1.0)
+    with pytest.raises(dynavar.InvalidArgumentError, match="max_tau=-1"):
+        dynavar.StaticStream(1.0, max_tau=-1)
+    s = dynavar.StaticStream(1.0, max_tau=8)
+    with pytest.raises(dynavar.NonFiniteError):
+        s.push([1.0, np.inf])
+    assert s.samples == 0

@@ -109,3 +109,16 @@ def test_ctrl_c_flushes_saves_and_exits_130(record, tmp_path):
     s = dynavar.KdtvarStream.restore(state.read_bytes())
     assert s.samples == 8000
     assert len(out.splitlines()) == s.emitted  # every epoch written once, none lost
+
+
+def test_live_report_of_the_stream_so_far(record, tmp_path):
+    out = tmp_path / "live"
+    r = watch(ARGS + ["--out", str(out), "--refresh", "0"], as_text(record))
+    assert r.returncode == 0, r.stderr
+    page = (out / "report.html").read_text()
+    n = len(r.stdout.splitlines())
+    assert f"{record.size} samples at 100 Hz (deg/s), {n} epochs" in page
+    assert page.count("data:image/png;base64,") == 2  # coefficients and window over time
+    last = json.loads(r.stdout.splitlines()[-1])
+    assert f"t = {last['time_s']:.6g} s" in page
+    assert not list(out.glob("*.part"))

@@ -9,7 +9,7 @@ from ._core import __version__
 from .confidence import Confidence, confidence
 from .dynamic import DynamicResult, davar, kdtvar
 from .schedule import Schedule
-from .stream import DavarStream, KdtvarStream
+from .stream import DavarStream, KdtvarStream, StaticStream
 from .noise import NoiseFit, fit_noise
 from . import io, simulate
 from .analysis import Analysis, analyze
@@ -42,6 +42,7 @@ __all__ = [
     "Schedule",
     "DavarStream",
     "KdtvarStream",
+    "StaticStream",
     "fit_noise",
     "NoiseFit",
     "simulate",

@@ -114,3 +114,73 @@ class Schedule:
     ) -> tuple[U64, F64, F64, I64]:
         """(m, taus, devs (E*T, row-major), ns)."""
     def __len__(self) -> int: ...
+
+class Stream:
+    """A dynamic estimator on a stream of samples, held in the core."""
+
+    @staticmethod
+    def fixed(
+        rate: float,
+        data_type: str,
+        estimator: str,
+        window: int,
+        hop: int | None = None,
+        calibration: int | None = None,
+        taus_kind: str | None = None,
+        taus_seconds: list[float] | None = None,
+    ) -> Stream: ...
+    @staticmethod
+    def adaptive(
+        rate: float,
+        data_type: str,
+        estimator: str,
+        min_window: int,
+        max_window: int,
+        window_step: float | None = None,
+        threshold: float | None = None,
+        initial_window: int | None = None,
+        hop: int | None = None,
+        calibration: int | None = None,
+        taus_kind: str | None = None,
+        taus_seconds: list[float] | None = None,
+    ) -> Stream: ...
+    @staticmethod
+    def restore(state: bytes) -> Stream: ...
+    def push(self, chunk: F64) -> tuple[I64, I64, F64, F64, I64]:
+        """(start, length, kurtosis, devs (E*T, row-major), ns) of the epochs completed."""
+    def close(self) -> tuple[I64, I64, F64, F64, I64]: ...
+    def factors(self) -> U64: ...
+    def calibration_samples(self) -> F64 | None: ...
+    def params(self) -> list[tuple[str, int | float]]: ...
+    def state(self) -> bytes: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def buffered(self) -> int: ...
+    @property
+    def epochs(self) -> int: ...
+    @property
+    def threshold(self) -> float | None: ...
+    @property
+    def rate(self) -> float: ...
+    @property
+    def data_type(self) -> str: ...
+    @property
+    def estimator(self) -> str: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def calibration(self) -> int: ...
+
+class StaticStream:
+    """The whole-record static curve of a stream, held in the core."""
+
+    def __init__(
+        self, rate: float, data_type: str, estimator: str, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None
+    ) -> None: ...
+    def push(self, chunk: F64) -> None: ...
+    def curve(self) -> tuple[U64, F64, I64]:
+        """(m, devs, ns) at the factors the samples so far allow."""
+    def factors(self) -> U64: ...
+    @property
+    def samples(self) -> int: ...

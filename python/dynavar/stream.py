@@ -32,6 +32,7 @@ from ._input import as_count, as_data, as_data_type, as_rate, as_taus
 from .classes import noise_classes
 from .errors import InvalidArgumentError
 from .static import ESTIMATORS
+from .static import StaticResult
 from .surface import DynamicResult, ScheduleParams
 
 _MAGIC = b"DYNVPY\x00\x01"
@@ -285,3 +286,61 @@ class KdtvarStream(_Stream):
             _optional("calibration", calibration, 1), kind, seconds,
         )
         super().__init__(core, fit, threshold_arg=threshold)
+
+
+class StaticStream:
+    """The whole-record static curve of a stream, updated as samples arrive.
+
+    Every new sample completes one term at each factor m (O(1) per sample and tau); the stream
+    holds the last ``3 max_m + 2`` points, so its memory is set by the longest tau, not by the
+    record (docs/algorithms.md section 1). ``result()`` is the curve so far, equal to the batch
+    estimator on everything pushed (1e-12, the same term counts).
+
+    Parameters
+    ----------
+    rate : float
+        Sampling rate in Hz.
+    data_type : {"freq", "rate", "phase", "angle"}, default "freq"
+    estimator : {"oadev", "adev", "mdev", "tdev", "ohdev", "hdev"}, default "oadev"
+        The total deviation is not streamed: its mirror extension about the record's last point
+        changes every term near the end with each sample (:class:`DavarStream` with
+        ``estimator="totdev"`` gives a windowed view).
+    taus : {"octave", "decade", "all"} or array_like of float, default "octave"
+        Averaging times. A keyword needs `max_tau`: a stream has no record length to bound it.
+    max_tau : float, optional
+        Longest averaging time in seconds (default: the largest explicit tau).
+    """
+
+    def __init__(self, rate, data_type="freq", *, estimator="oadev", taus="octave", max_tau=None):
+        r, dt, est = as_rate(rate), as_data_type(data_type), _estimator(estimator)
+        kind, seconds = as_taus(taus)
+        if max_tau is None:
+            if seconds is None:
+                raise InvalidArgumentError(f"taus={taus!r} needs max_tau= (seconds): a stream has no record length to bound the averaging times")
+            max_tau = max(seconds)
+        if isinstance(max_tau, bool) or not isinstance(max_tau, (numbers.Real, np.floating, np.integer)) or not max_tau > 0:
+            raise InvalidArgumentError(f"max_tau={max_tau!r} must be a positive number of seconds")
+        top = int(min(round(float(max_tau) * r), 2**62)) if np.isfinite(max_tau) else 2**62
+        self._core = _core.StaticStream(r, dt, est, top, kind, seconds)
+        self.rate, self.data_type, self.estimator = r, dt, est
+
+    @property
+    def samples(self) -> int:
+        """Input samples pushed so far."""
+        return self._core.samples
+
+    def push(self, chunk) -> None:
+        """Append `chunk` (NaN marks a missing sample; an infinite one is refused and nothing of
+        the chunk is kept)."""
+        self._core.push(as_data(chunk, "chunk"))
+
+    def result(self) -> StaticResult:
+        """The curve so far as a :class:`dynavar.StaticResult` (taus the samples allow)."""
+        m, devs, ns = self._core.curve()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            errs = devs / np.sqrt(ns)
+        return StaticResult(taus=m / self.rate, devs=devs, errs=errs, ns=ns, m=m.astype(np.int64), estimator=self.estimator,
+                            rate=self.rate, data_type=self.data_type, n_samples=self.samples)
+
+    def __repr__(self) -> str:
+        return f"StaticStream({self.estimator}, {self.samples} samples, {len(self._core.factors())} taus)"

@@ -7,6 +7,8 @@ not parse are counted, skipped and reported on stderr; past ``--max-bad`` of the
 with exit status 2. ``--state FILE`` resumes from a checkpoint written by an earlier run (with
 its parameters) and writes the checkpoint back at the end, also on Ctrl-C (exit status 130);
 the checkpoint is written beside the file and moved over it, so it is never half-written.
+``--out DIR`` keeps ``DIR/report.html`` of the stream so far, rewritten (atomically) at most every
+``--refresh`` seconds and at the end.
 
 Each completed epoch is one line on stdout::
 
@@ -134,8 +136,83 @@ class _Reader:
             return None
 
 
+class LiveReport:
+    """``--out DIR``: ``DIR/report.html`` of the stream so far (the coefficients and the window
+    over time, the latest epoch's coefficients), rewritten at most every `every` seconds and at
+    the end; each version is written beside the file and moved over it, so a reader never sees
+    half a report."""
+
+    def __init__(self, out, every: float, units: str):
+        self.dir = pathlib.Path(out)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.every, self.units = every, units
+        self.last = -math.inf
+        self.cols: dict = {k: [] for k in ("epochs", "start", "length", "kurtosis")}
+        self.fit: dict = {}
+        self.sd: dict = {}
+        self.fit_units: dict = {}
+        self.terms = ""
+
+    def add(self, res) -> None:
+        for k in self.cols:
+            self.cols[k].append(np.asarray(getattr(res, k)))
+        f = res.fit
+        if f is not None and len(res.epochs):
+            self.terms, self.fit_units = f.terms, f.units
+            for t in f.terms:
+                self.fit.setdefault(t, []).append(np.asarray(getattr(f, t)))
+                self.sd.setdefault(t, []).append(np.asarray(f.uncertainty[t]))
+
+    def maybe_write(self, stream, force=False) -> None:
+        now = time.monotonic()
+        if force or now - self.last >= self.every:
+            self.last = now
+            self.write(stream)
+
+    def write(self, stream) -> None:
+        import base64
+        import html
+        import io
+        from types import SimpleNamespace
+
+        from . import plots
+        from .report import coefficient_cell, thin_step
+
+        cat = {k: np.concatenate(v) if v else np.empty(0) for k, v in self.cols.items()}
+        E = len(cat["epochs"])
+        body = [f"<h1>dynavar watch</h1><p>{stream.samples} samples at {stream.rate:g} Hz ({html.escape(self.units)}), "
+                f"{E} epochs; {html.escape(stream.method)} with {html.escape(stream.estimator)}; "
+                f"threshold {'not yet known' if stream.params.threshold is None else format(stream.params.threshold, '.4g')}.</p>"]
+        if E:
+            step = thin_step(E, 2000)
+            keep = slice(None, None, step)
+            r = SimpleNamespace(epochs=cat["epochs"][keep], rate=stream.rate, kurtosis=cat["kurtosis"][keep],
+                                length=cat["length"][keep], params=stream.params)
+            figs = [plots.window(r)]
+            if self.terms:
+                fv = {t: np.concatenate(v)[keep] for t, v in self.fit.items()}
+                sv = {t: np.concatenate(v)[keep] for t, v in self.sd.items()}
+                fit = SimpleNamespace(terms=self.terms, units=self.fit_units, uncertainty=sv, not_separable={}, **fv)
+                figs.insert(0, plots.coefficients(r, fit))
+                last = "".join(f"<tr><td>{t}</td><td>{coefficient_cell(self.fit[t][-1][-1], self.sd[t][-1][-1], self.fit_units[t])}</td></tr>"
+                               for t in self.terms)
+                body.append(f"<h2>latest epoch (t = {cat['epochs'][-1]:.6g} s)</h2><table>{last}</table>")
+            for fig in figs:
+                buf = io.BytesIO()
+                fig.savefig(buf, format="png", dpi=110)
+                plots.pyplot().close(fig)
+                body.append(f"<img alt='figure' src='data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}'>")
+        page = ("<!doctype html><html><head><meta charset='utf-8'><meta http-equiv='refresh' content='5'>"
+                "<title>dynavar watch</title><style>body{font-family:sans-serif;max-width:60em;margin:auto}"
+                "img{max-width:100%}td{padding:0 1em}</style></head><body>" + "".join(body) + "</body></html>")
+        tmp = self.dir / "report.html.part"
+        tmp.write_text(page, encoding="utf-8")
+        os.replace(tmp, self.dir / "report.html")
+
+
 def run(args) -> int:
     s = _stream(args)
+    live = LiveReport(args.out, args.refresh, args.units) if args.out else None
     reader = _Reader(args.column, args.max_bad)
     out = sys.stdout
     pending: list = []
@@ -154,9 +231,12 @@ def run(args) -> int:
             busy["now"] = True
             values = np.array(pending)
             pending.clear()
-            for d in epoch_lines(s.push(values)):
+            res = s.push(values)
+            for d in epoch_lines(res):
                 out.write(json.dumps(d) + "\n")
             out.flush()
+            if live is not None:
+                live.add(res)
             busy["now"] = False
             if busy["stopped"]:
                 raise KeyboardInterrupt
@@ -170,9 +250,14 @@ def run(args) -> int:
                 pending.append(v)
                 if len(pending) >= args.chunk:
                     flush()
+                    if live is not None:
+                        live.maybe_write(s)
         flush()
-        for d in epoch_lines(s.close()):
+        last = s.close()
+        for d in epoch_lines(last):
             out.write(json.dumps(d) + "\n")
+        if live is not None:
+            live.add(last)
     except KeyboardInterrupt:
         interrupted = True
         busy["stopped"] = False
@@ -180,6 +265,8 @@ def run(args) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
+        if live is not None:
+            live.write(s)
         if args.state:
             path = pathlib.Path(args.state)
             tmp = path.with_name(path.name + ".part")
@@ -212,4 +299,6 @@ def add_parser(sub) -> None:
     w.add_argument("--chunk", type=int, default=256, help="samples gathered before each push (latency vs overhead; default 256)")
     w.add_argument("--max-bad", type=int, default=100, help="unreadable lines tolerated (default 100)")
     w.add_argument("--state", metavar="FILE", help="checkpoint: resume from FILE if it exists, write it at the end")
+    w.add_argument("--out", metavar="DIR", help="keep DIR/report.html of the stream so far (coefficients and window over time)")
+    w.add_argument("--refresh", type=float, default=5.0, help="seconds between rewrites of the --out report (default 5)")
     w.set_defaults(func=run)

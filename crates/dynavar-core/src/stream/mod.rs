@@ -32,6 +32,7 @@ use crate::series::DataType;
 use crate::{Estimator, TauSpec};
 
 pub mod codec;
+pub mod curve;
 
 /// The schedule rule a stream follows.
 #[derive(Debug, Clone, Copy, PartialEq)]

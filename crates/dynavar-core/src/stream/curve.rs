@@ -1,0 +1,271 @@
+//! The whole-record static curve of a stream, updated as samples arrive.
+//!
+//! Each new angle point `x_p` completes, at every factor m, the one term whose last point it is:
+//! `x_p - 2 x_{p-m} + x_{p-2m}` (Allan), `x_p - 3 x_{p-m} + 3 x_{p-2m} - x_{p-3m}` (Hadamard),
+//! or that third difference of the points' prefix sums `P` (modified Allan and time variance,
+//! docs/algorithms.md section 1); a non-overlapping estimator keeps the terms that start on a
+//! multiple of m. So a sample costs O(T) for T taus, and the stream holds a ring of the last
+//! `3 max_m + 2` points (double-double, as the batch series), their prefix sums and the gap
+//! counts: O(max factor) memory whatever the record's length. The points of rate data are the
+//! running double-double sum of the rates less the first finite rate (the batch call subtracts
+//! the record's mean; both are exact differences of the same points to rounding). A NaN sample
+//! drops the terms it touches, as in the batch call.
+//!
+//! The total deviation is not streamed: its mirror extension reflects the record about its last
+//! point, so every term near the end changes with each new sample (a windowed view of it is
+//! [`super::DynamicStream`] with `totdev`).
+
+use crate::dd::Dd;
+use crate::error::{CoreError, Result};
+use crate::estimator::variance_from;
+use crate::kernels::SumN;
+use crate::series::DataType;
+use crate::{Estimator, TauSpec};
+
+/// The static curve of a stream.
+#[derive(Debug, Clone)]
+pub struct StaticStream {
+    est: Estimator,
+    dt: DataType,
+    tau0: f64,
+    ms: Vec<usize>,
+    samples: usize,
+    /// angle points so far (rate data: one more than the samples)
+    points: usize,
+    offset: Option<f64>,
+    acc: Dd,
+    prefix: Dd,
+    missing: u64,
+    /// rings (capacity a power of two): points, prefix sums `P_{p}` (sum of points before p),
+    /// and gap counts (rate: missing rates among the first p; angle: missing among points < p)
+    x: Vec<Dd>,
+    pre: Vec<Dd>,
+    gaps: Vec<u64>,
+    mask: usize,
+    sums: Vec<Dd>,
+    counts: Vec<u64>,
+}
+
+/// The curve so far: factors, deviations and term counts (NaN and 0 where no term yet).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    pub m: Vec<usize>,
+    pub devs: Vec<f64>,
+    pub ns: Vec<u64>,
+}
+
+impl StaticStream {
+    /// `est` at the factors `taus` names up to `max_m` (`tau = m tau0`); refused for the total
+    /// deviation (module docs).
+    pub fn new(rate: f64, dt: DataType, est: Estimator, taus: &TauSpec, max_m: usize) -> Result<Self> {
+        let tau0 = crate::series::check_rate(rate)?;
+        if est.family().total {
+            return Err(CoreError::invalid("estimator", "'totdev'", "cannot be streamed: its mirror extension changes with every new sample at the record's end; use a DavarStream with estimator='totdev'"));
+        }
+        if max_m == 0 {
+            return Err(CoreError::invalid("max_tau", 0, "must be at least one sample interval"));
+        }
+        let ms = taus.factors(tau0, max_m);
+        if ms.is_empty() {
+            return Err(CoreError::invalid("taus", "[...]", "name no averaging time up to max_tau"));
+        }
+        let top = *ms.last().unwrap_or(&1);
+        let span = 3 * top + 2;
+        let what = || format!("a stream ring of {span} points (largest factor {top})");
+        crate::alloc::check(&what, span as u128, 40)?;
+        let cap = span.next_power_of_two();
+        let t = ms.len();
+        let mut s = StaticStream {
+            est,
+            dt,
+            tau0,
+            ms,
+            samples: 0,
+            points: 0,
+            offset: None,
+            acc: Dd::ZERO,
+            prefix: Dd::ZERO,
+            missing: 0,
+            x: vec![Dd::ZERO; cap],
+            pre: vec![Dd::ZERO; cap],
+            gaps: vec![0; cap],
+            mask: cap - 1,
+            sums: vec![Dd::ZERO; t],
+            counts: vec![0; t],
+        };
+        if dt == DataType::Rate {
+            s.add_point(Dd::ZERO); // x_0 = 0
+        }
+        Ok(s)
+    }
+
+    pub fn factors(&self) -> &[usize] {
+        &self.ms
+    }
+
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Appends samples; an infinite one is refused (nothing of the chunk is kept).
+    pub fn push(&mut self, chunk: &[f64]) -> Result<()> {
+        if let Some(i) = chunk.iter().position(|v| v.is_infinite()) {
+            return Err(CoreError::NonFinite { index: self.samples + i, value: chunk[i] });
+        }
+        for &v in chunk {
+            self.samples += 1;
+            match self.dt {
+                DataType::Rate => {
+                    if v.is_nan() {
+                        self.missing += 1;
+                    } else {
+                        let off = *self.offset.get_or_insert(v);
+                        self.acc.add(v - off);
+                    }
+                    self.add_point(self.acc);
+                }
+                DataType::Angle => {
+                    // the gap count before point p covers points < p: count this one after
+                    let p = self.points;
+                    self.gaps[p & self.mask] = self.missing;
+                    if v.is_nan() {
+                        self.missing += 1;
+                    }
+                    let x = if v.is_nan() { self.x[p.wrapping_sub(1) & self.mask] } else { Dd { hi: v, lo: 0.0 } };
+                    self.place(x);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Rate data: point p with the gap count of the rates before it.
+    fn add_point(&mut self, x: Dd) {
+        let p = self.points;
+        self.gaps[p & self.mask] = self.missing;
+        self.place(x);
+    }
+
+    fn place(&mut self, x: Dd) {
+        let p = self.points;
+        let k = self.mask;
+        self.x[p & k] = x;
+        self.pre[p & k] = self.prefix;
+        self.prefix.add_dd(x);
+        self.points += 1;
+        let f = self.est.family();
+        for (j, &m) in self.ms.iter().enumerate() {
+            let term = if f.modified { self.modified(p + 1, m) } else { self.difference(p, m, f.order as usize, f.overlapping) };
+            if let Some(d) = term {
+                self.sums[j].add(d * d);
+                self.counts[j] += 1;
+            }
+        }
+    }
+
+    /// Missing samples among points `< q` (angle) or rates before point `q` (rate), for `q`
+    /// within the ring; `q == points` is the running count.
+    fn gap(&self, q: usize) -> u64 {
+        if q >= self.points {
+            self.missing
+        } else {
+            self.gaps[q & self.mask]
+        }
+    }
+
+    /// The second or third difference ending at point p, if it exists and touches no gap.
+    fn difference(&self, p: usize, m: usize, order: usize, overlapping: bool) -> Option<f64> {
+        let i = p.checked_sub(order * m)?;
+        if !overlapping && i % m != 0 {
+            return None;
+        }
+        let ok = match self.dt {
+            DataType::Rate => self.gap(p) == self.gap(i),
+            DataType::Angle => (0..=order).all(|k| self.gap(i + k * m + 1) == self.gap(i + k * m)),
+        };
+        if !ok {
+            return None;
+        }
+        let x = |q: usize| self.x[q & self.mask];
+        Some(if order == 2 { second(x(i), x(i + m), x(i + 2 * m)) } else { third(x(i), x(i + m), x(i + 2 * m), x(i + 3 * m)) })
+    }
+
+    /// The modified variance's term ending at prefix index q (`P_q` = sum of points `< q`): the
+    /// third difference of `P` over `q - 3m ..= q`, valid when the points `q-3m .. q-1` hold no
+    /// gap.
+    fn modified(&self, q: usize, m: usize) -> Option<f64> {
+        let i = q.checked_sub(3 * m)?;
+        let ok = match self.dt {
+            DataType::Rate => self.gap(q - 1) == self.gap(i),
+            DataType::Angle => self.gap(q) == self.gap(i),
+        };
+        if !ok {
+            return None;
+        }
+        let p = |r: usize| if r == self.points { self.prefix } else { self.pre[r & self.mask] };
+        Some(third(p(i), p(i + m), p(i + 2 * m), p(q)))
+    }
+
+    /// The curve so far at the factors the samples allow (those the batch call would give).
+    pub fn curve(&self) -> Curve {
+        let unit2 = if self.dt == DataType::Rate { 1.0 } else { 1.0 / (self.tau0 * self.tau0) };
+        let top = self.est.max_m(self.points);
+        let (mut m, mut devs, mut ns) = (vec![], vec![], vec![]);
+        for (j, &f) in self.ms.iter().enumerate().filter(|(_, &f)| f <= top) {
+            let s = SumN { sum: self.sums[j].value(), n: self.counts[j] };
+            m.push(f);
+            devs.push(variance_from(self.est, f, self.tau0, unit2, s).sqrt());
+            ns.push(s.n);
+        }
+        Curve { m, devs, ns }
+    }
+}
+
+fn second(a: Dd, b: Dd, c: Dd) -> f64 {
+    c.sub(b).sub(b.sub(a)).value()
+}
+
+fn third(a: Dd, b: Dd, c: Dd, d: Dd) -> f64 {
+    let (d1, d2, d3) = (b.sub(a), c.sub(b), d.sub(c));
+    d3.sub(d2).sub(d2.sub(d1)).value()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::lcg_normal;
+    use crate::Control;
+
+    #[test]
+    fn streamed_curve_equals_the_batch_curve() {
+        let mut y = lcg_normal(20_000, 5);
+        y.iter_mut().for_each(|v| *v += 1e4); // a bias 1e4 times the noise
+        y[4321] = f64::NAN;
+        let mut angle: Vec<f64> = y.iter().scan(0.0, |a, v| {
+            *a += if v.is_nan() { 0.0 } else { v - 1e4 };
+            Some(*a)
+        }).collect();
+        angle[777] = f64::NAN;
+        for (data, dt) in [(&y, DataType::Rate), (&angle, DataType::Angle)] {
+            for est in [Estimator::Oadev, Estimator::Adev, Estimator::Mdev, Estimator::Tdev, Estimator::Ohdev, Estimator::Hdev] {
+                let mut s = StaticStream::new(2.0, dt, est, &TauSpec::All, 300).unwrap();
+                for c in data.chunks(777) {
+                    s.push(c).unwrap();
+                }
+                let got = s.curve();
+                let want = crate::compute_data(data, 2.0, dt, est, &TauSpec::Seconds(got.m.iter().map(|&m| m as f64 / 2.0).collect()), Control::none()).unwrap();
+                assert_eq!(got.m, want.m, "{}", est.name());
+                assert_eq!(got.ns, want.ns, "{} {dt:?}", est.name());
+                for (a, b) in got.devs.iter().zip(&want.devs) {
+                    assert!((a - b).abs() <= 1e-12 * b, "{} {dt:?}: {a} vs {b}", est.name());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn totdev_and_empty_grids_are_refused() {
+        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Totdev, &TauSpec::Octave, 100).is_err());
+        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave, 0).is_err());
+    }
+}
