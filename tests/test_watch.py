@@ -85,6 +85,8 @@ def test_columns_and_refusals(record):
     assert r.returncode == 2 and "--units" in r.stderr  # never assumed
     r = watch(["--rate", "100", "--units", "deg/s"], as_text(record[:10]))
     assert r.returncode == 2 and "pass --min-window and --max-window" in r.stderr
+    r = watch(ARGS + ["--threshold", "high"], as_text(record[:10]))
+    assert r.returncode == 2 and "--threshold='high' must be a number or 'auto'" in r.stderr
     r = watch(["--rate", "100", "--units", "furlong"], as_text(record[:10]))
     assert r.returncode == 2 and "units='furlong' is not a known unit" in r.stderr
 

@@ -129,6 +129,16 @@ def as_taus(taus):
     return None, [float(t) for t in arr]
 
 
+def threshold_option(text: str):
+    """A command line's ``--threshold``: a number, or ``"auto"``."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise InvalidArgumentError(f"--threshold={text!r} must be a number or 'auto'") from None
+
+
 def check_progress(progress, desc: str = "dynavar"):
     """The progress callback for the core: None, a callable ``progress(done, total)``, or a
     tqdm bar (``tqdm.auto``: a widget in notebooks) for ``progress=True``."""

@@ -22,14 +22,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _analyze(args) -> int:
+    from ._input import threshold_option
     from .analysis import analyze
 
-    threshold = args.threshold
-    if threshold != "auto":
-        try:
-            threshold = float(threshold)
-        except ValueError:
-            raise _InputError(f"--threshold={args.threshold!r} must be a number or 'auto'") from None
+    threshold = threshold_option(args.threshold)
     run = args.run_progress
     res = analyze(args.file, rate=args.rate, units=args.units, columns=args.column, data_type=args.data_type, method=args.method,
                   window=args.window, min_window=args.min_window, max_window=args.max_window, window_step=args.window_step,

@@ -30,6 +30,7 @@ import time
 
 import numpy as np
 
+from ._input import threshold_option
 from .errors import InvalidArgumentError
 from .stream import DavarStream, KdtvarStream
 from .units import check_units, parse_unit
@@ -65,12 +66,7 @@ def _stream(args):
         check_units(args.units)  # raises naming the accepted units
     dt = "phase" if unit.data_type == "phase" else "freq"
     fit = dict(units=check_units(args.units), terms=args.terms)
-    threshold = args.threshold
-    if threshold != "auto":
-        try:
-            threshold = float(threshold)
-        except ValueError:
-            raise WatchError(f"--threshold={args.threshold!r} must be a number or 'auto'") from None
+    threshold = threshold_option(args.threshold)
     if args.method == "davar":
         if args.window is None:
             raise WatchError("--method davar needs --window (samples)")
