@@ -186,11 +186,32 @@ def test_static_stream_against_allantools():
 def test_static_stream_refusals():
     with pytest.raises(dynavar.InvalidArgumentError, match="cannot be streamed"):
         dynavar.StaticStream(1.0, estimator="totdev", max_tau=10)
-    with pytest.raises(dynavar.InvalidArgumentError, match="needs max_tau"):
-        dynavar.StaticStream(1.0)
+    with pytest.raises(dynavar.InvalidArgumentError, match="max_tau=None is needed for this tau grid"):
+        dynavar.StaticStream(1.0, taus="all")
     with pytest.raises(dynavar.InvalidArgumentError, match="max_tau=-1"):
         dynavar.StaticStream(1.0, max_tau=-1)
     s = dynavar.StaticStream(1.0, max_tau=8)
     with pytest.raises(dynavar.NonFiniteError):
         s.push([1.0, np.inf])
     assert s.samples == 0
+
+
+def test_static_stream_open_grid_and_checkpoint():
+    y = record(30_000, angle=True)
+    s = dynavar.StaticStream(2.0, "phase", estimator="ohdev")  # octave taus, no bound: as the batch curve
+    s.push(y[:10_000])
+    t = dynavar.StaticStream.restore(s.state())
+    for c in (s, t):
+        c.push(y[10_000:])
+    a, b = s.result(), t.result()
+    np.testing.assert_array_equal(a.devs, b.devs)
+    want = dynavar.ohdev(y, 2.0, "phase")  # the record's NaN runs on through the cumulative sum
+    np.testing.assert_array_equal(a.m, want.m)
+    np.testing.assert_array_equal(a.dropped, want.dropped)
+    np.testing.assert_allclose(a.devs, want.devs, rtol=1e-12)
+    bad = bytearray(s.state())
+    bad[20] ^= 1
+    with pytest.raises(dynavar.InvalidArgumentError, match="corrupted"):
+        dynavar.StaticStream.restore(bytes(bad))
+    with pytest.raises(dynavar.InvalidArgumentError, match="not a dynavar curve stream state"):
+        dynavar.StaticStream.restore(dynavar.DavarStream(1.0, window=100)._core.state())

@@ -176,11 +176,26 @@ class StaticStream:
     """The whole-record static curve of a stream, held in the core."""
 
     def __init__(
-        self, rate: float, data_type: str, estimator: str, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None
+        self,
+        rate: float,
+        data_type: str,
+        estimator: str,
+        max_m: int | None = None,
+        taus_kind: str | None = None,
+        taus_seconds: list[float] | None = None,
     ) -> None: ...
     def push(self, chunk: F64) -> None: ...
-    def curve(self) -> tuple[U64, F64, I64]:
-        """(m, devs, ns) at the factors the samples so far allow."""
+    def curve(self) -> tuple[U64, F64, I64, U64]:
+        """(m, devs, ns, dropped m) at the factors the samples so far allow."""
     def factors(self) -> U64: ...
+    def state(self) -> bytes: ...
+    @staticmethod
+    def restore(state: bytes) -> StaticStream: ...
     @property
     def samples(self) -> int: ...
+    @property
+    def rate(self) -> float: ...
+    @property
+    def data_type(self) -> str: ...
+    @property
+    def estimator(self) -> str: ...

@@ -291,10 +291,12 @@ class KdtvarStream(_Stream):
 class StaticStream:
     """The whole-record static curve of a stream, updated as samples arrive.
 
-    Every new sample completes one term at each factor m (O(1) per sample and tau); the stream
-    holds the last ``3 max_m + 2`` points, so its memory is set by the longest tau, not by the
-    record (docs/algorithms.md section 1). ``result()`` is the curve so far, equal to the batch
-    estimator on everything pushed (1e-12, the same term counts).
+    Every new sample completes one term at each factor m (O(1) per sample and tau). With
+    `max_tau` (or explicit taus) the stream holds the last ``3 max_m + 2`` points, so its memory is
+    set by the longest tau, not by the record; without it an octave or decade grid grows with the
+    record as the batch curve's does, and every factor still to come needs the record from its
+    first point, so all points are kept (40 bytes a sample). ``result()`` is the curve so far,
+    equal to the batch estimator on everything pushed (1e-12, the same term counts).
 
     Parameters
     ----------
@@ -306,23 +308,34 @@ class StaticStream:
         changes every term near the end with each sample (:class:`DavarStream` with
         ``estimator="totdev"`` gives a windowed view).
     taus : {"octave", "decade", "all"} or array_like of float, default "octave"
-        Averaging times. A keyword needs `max_tau`: a stream has no record length to bound it.
+        Averaging times; "all" needs `max_tau`.
     max_tau : float, optional
-        Longest averaging time in seconds (default: the largest explicit tau).
+        Longest averaging time in seconds (explicit taus: default their largest).
     """
 
     def __init__(self, rate, data_type="freq", *, estimator="oadev", taus="octave", max_tau=None):
         r, dt, est = as_rate(rate), as_data_type(data_type), _estimator(estimator)
         kind, seconds = as_taus(taus)
-        if max_tau is None:
-            if seconds is None:
-                raise InvalidArgumentError(f"taus={taus!r} needs max_tau= (seconds): a stream has no record length to bound the averaging times")
+        if max_tau is None and seconds is not None:
             max_tau = max(seconds)
-        if isinstance(max_tau, bool) or not isinstance(max_tau, (numbers.Real, np.floating, np.integer)) or not max_tau > 0:
-            raise InvalidArgumentError(f"max_tau={max_tau!r} must be a positive number of seconds")
-        top = int(min(round(float(max_tau) * r), 2**62)) if np.isfinite(max_tau) else 2**62
+        top = None
+        if max_tau is not None:
+            if isinstance(max_tau, bool) or not isinstance(max_tau, (numbers.Real, np.floating, np.integer)) or not max_tau > 0:
+                raise InvalidArgumentError(f"max_tau={max_tau!r} must be a positive number of seconds")
+            top = int(min(round(float(max_tau) * r), 2**60)) if np.isfinite(max_tau) else None
         self._core = _core.StaticStream(r, dt, est, top, kind, seconds)
-        self.rate, self.data_type, self.estimator = r, dt, est
+
+    @property
+    def rate(self) -> float:
+        return self._core.rate
+
+    @property
+    def data_type(self) -> str:
+        return self._core.data_type
+
+    @property
+    def estimator(self) -> str:
+        return self._core.estimator
 
     @property
     def samples(self) -> int:
@@ -335,12 +348,24 @@ class StaticStream:
         self._core.push(as_data(chunk, "chunk"))
 
     def result(self) -> StaticResult:
-        """The curve so far as a :class:`dynavar.StaticResult` (taus the samples allow)."""
-        m, devs, ns = self._core.curve()
-        with np.errstate(divide="ignore", invalid="ignore"):
-            errs = devs / np.sqrt(ns)
-        return StaticResult(taus=m / self.rate, devs=devs, errs=errs, ns=ns, m=m.astype(np.int64), estimator=self.estimator,
-                            rate=self.rate, data_type=self.data_type, n_samples=self.samples)
+        """The curve so far as a :class:`dynavar.StaticResult` (the taus the samples allow; as in
+        the batch call, a tau with fewer than 2 terms free of missing samples is in ``dropped``)."""
+        m, devs, ns, dropped = self._core.curve()
+        return StaticResult(taus=m / self.rate, devs=devs, errs=devs / np.sqrt(ns), ns=ns, m=m.astype(np.int64), estimator=self.estimator,
+                            rate=self.rate, data_type=self.data_type, n_samples=self.samples, dropped=dropped / self.rate)
+
+    def state(self) -> bytes:
+        """The curve's state as bytes (versioned, checksummed)."""
+        return self._core.state()
+
+    @classmethod
+    def restore(cls, state) -> "StaticStream":
+        """A curve continued from :meth:`state`'s bytes; a foreign or corrupted state is refused."""
+        if not isinstance(state, (bytes, bytearray, memoryview)):
+            raise InvalidArgumentError(f"state must be the bytes state() returned, got {type(state).__name__}")
+        obj = cls.__new__(cls)
+        obj._core = _core.StaticStream.restore(bytes(state))
+        return obj
 
     def __repr__(self) -> str:
         return f"StaticStream({self.estimator}, {self.samples} samples, {len(self._core.factors())} taus)"

@@ -178,10 +178,11 @@ pub(crate) struct PyStaticStream {
 
 #[pymethods]
 impl PyStaticStream {
-    /// StaticStream(rate, data_type, estimator, max_m, taus_kind=None, taus_seconds=None)
+    /// StaticStream(rate, data_type, estimator, max_m=None (no largest factor), taus_kind=None,
+    /// taus_seconds=None)
     #[new]
-    #[pyo3(signature = (rate, data_type, estimator, max_m, taus_kind=None, taus_seconds=None))]
-    fn new(py: Python<'_>, rate: f64, data_type: &str, estimator: &str, max_m: usize, taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> PyResult<Self> {
+    #[pyo3(signature = (rate, data_type, estimator, max_m=None, taus_kind=None, taus_seconds=None))]
+    fn new(py: Python<'_>, rate: f64, data_type: &str, estimator: &str, max_m: Option<usize>, taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> PyResult<Self> {
         let inner = run(py, || {
             let spec = tau_spec(taus_kind, taus_seconds)?;
             StaticStream::new(rate, DataType::parse(data_type)?, Estimator::parse(estimator)?, &spec, max_m)
@@ -196,12 +197,13 @@ impl PyStaticStream {
         run(py, || inner.push(x))
     }
 
-    /// curve() -> (m, devs, ns) at the factors the samples so far allow
-    fn curve<'py>(&self, py: Python<'py>) -> (U64Array<'py>, F64Array<'py>, I64Array<'py>) {
+    /// curve() -> (m, devs, ns, dropped m) at the factors the samples so far allow
+    fn curve<'py>(&self, py: Python<'py>) -> (U64Array<'py>, F64Array<'py>, I64Array<'py>, U64Array<'py>) {
         let c = self.inner.curve();
         let m: Vec<u64> = c.m.iter().map(|&m| m as u64).collect();
         let ns: Vec<i64> = c.ns.iter().map(|&n| n as i64).collect();
-        (m.into_pyarray(py), c.devs.into_pyarray(py), ns.into_pyarray(py))
+        let dropped: Vec<u64> = c.dropped.iter().map(|&m| m as u64).collect();
+        (m.into_pyarray(py), c.devs.into_pyarray(py), ns.into_pyarray(py), dropped.into_pyarray(py))
     }
 
     /// input samples pushed so far
@@ -213,6 +215,32 @@ impl PyStaticStream {
     /// the factors the curve is kept at
     fn factors<'py>(&self, py: Python<'py>) -> U64Array<'py> {
         self.inner.factors().iter().map(|&m| m as u64).collect::<Vec<_>>().into_pyarray(py)
+    }
+
+    /// the state as bytes (versioned, checksummed)
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+        pyo3::types::PyBytes::new(py, &self.inner.state())
+    }
+
+    /// restore(state) -> StaticStream
+    #[staticmethod]
+    fn restore(py: Python<'_>, state: &[u8]) -> PyResult<Self> {
+        Ok(PyStaticStream { inner: run(py, || StaticStream::restore(state))? })
+    }
+
+    #[getter]
+    fn rate(&self) -> f64 {
+        self.inner.rate()
+    }
+
+    #[getter]
+    fn data_type(&self) -> &'static str {
+        if self.inner.data_type() == DataType::Angle { "phase" } else { "freq" }
+    }
+
+    #[getter]
+    fn estimator(&self) -> &'static str {
+        self.inner.estimator().name()
     }
 }
 

@@ -6,7 +6,10 @@
 //! docs/algorithms.md section 1); a non-overlapping estimator keeps the terms that start on a
 //! multiple of m. So a sample costs O(T) for T taus, and the stream holds a ring of the last
 //! `3 max_m + 2` points (double-double, as the batch series), their prefix sums and the gap
-//! counts: O(max factor) memory whatever the record's length. The points of rate data are the
+//! counts: O(max factor) memory whatever the record's length. Without a largest factor (an
+//! octave or decade grid that grows with the record, as the batch curve's does) every factor
+//! still to come needs the record from its first point, so the stream keeps all points (40
+//! bytes a sample). The points of rate data are the
 //! running double-double sum of the rates less the first finite rate (the batch call subtracts
 //! the record's mean; both are exact differences of the same points to rounding). A NaN sample
 //! drops the terms it touches, as in the batch call.
@@ -23,54 +26,63 @@ use crate::series::DataType;
 use crate::{Estimator, TauSpec};
 
 /// The static curve of a stream.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StaticStream {
-    est: Estimator,
-    dt: DataType,
-    tau0: f64,
-    ms: Vec<usize>,
-    samples: usize,
+    pub(crate) est: Estimator,
+    pub(crate) dt: DataType,
+    pub(crate) tau0: f64,
+    pub(crate) ms: Vec<usize>,
+    pub(crate) samples: usize,
     /// angle points so far (rate data: one more than the samples)
-    points: usize,
-    offset: Option<f64>,
-    acc: Dd,
-    prefix: Dd,
-    missing: u64,
+    pub(crate) points: usize,
+    pub(crate) offset: Option<f64>,
+    pub(crate) acc: Dd,
+    pub(crate) prefix: Dd,
+    pub(crate) missing: u64,
+    /// the grid has a largest factor (the rings wrap); else they grow with the record
+    pub(crate) bounded: bool,
     /// rings (capacity a power of two): points, prefix sums `P_{p}` (sum of points before p),
     /// and gap counts (rate: missing rates among the first p; angle: missing among points < p)
-    x: Vec<Dd>,
-    pre: Vec<Dd>,
-    gaps: Vec<u64>,
-    mask: usize,
-    sums: Vec<Dd>,
-    counts: Vec<u64>,
+    pub(crate) x: Vec<Dd>,
+    pub(crate) pre: Vec<Dd>,
+    pub(crate) gaps: Vec<u64>,
+    pub(crate) mask: usize,
+    pub(crate) sums: Vec<Dd>,
+    pub(crate) counts: Vec<u64>,
 }
 
-/// The curve so far: factors, deviations and term counts (NaN and 0 where no term yet).
+/// The curve so far: factors, deviations and term counts; as in the batch call, a factor with
+/// fewer than 2 terms free of missing samples is left out and listed in `dropped`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
     pub m: Vec<usize>,
     pub devs: Vec<f64>,
     pub ns: Vec<u64>,
+    pub dropped: Vec<usize>,
 }
 
 impl StaticStream {
-    /// `est` at the factors `taus` names up to `max_m` (`tau = m tau0`); refused for the total
-    /// deviation (module docs).
-    pub fn new(rate: f64, dt: DataType, est: Estimator, taus: &TauSpec, max_m: usize) -> Result<Self> {
+    /// `est` at the factors `taus` names up to `max_m` (`tau = m tau0`; `None`: no largest
+    /// factor, for an octave or decade grid only); refused for the total deviation (module
+    /// docs).
+    pub fn new(rate: f64, dt: DataType, est: Estimator, taus: &TauSpec, max_m: Option<usize>) -> Result<Self> {
         let tau0 = crate::series::check_rate(rate)?;
         if est.family().total {
             return Err(CoreError::invalid("estimator", "'totdev'", "cannot be streamed: its mirror extension changes with every new sample at the record's end; use a DavarStream with estimator='totdev'"));
         }
-        if max_m == 0 {
+        if max_m == Some(0) {
             return Err(CoreError::invalid("max_tau", 0, "must be at least one sample interval"));
         }
-        let ms = taus.factors(tau0, max_m);
+        if max_m.is_none() && !matches!(taus, TauSpec::Octave | TauSpec::Decade) {
+            return Err(CoreError::invalid("max_tau", "None", "is needed for this tau grid (a factor at every m would make each sample cost the record's length)"));
+        }
+        let bounded = max_m.is_some();
+        let ms = taus.factors(tau0, max_m.unwrap_or(usize::MAX / 8));
         if ms.is_empty() {
             return Err(CoreError::invalid("taus", "[...]", "name no averaging time up to max_tau"));
         }
         let top = *ms.last().unwrap_or(&1);
-        let span = 3 * top + 2;
+        let span = if bounded { 3 * top + 2 } else { 1024 };
         let what = || format!("a stream ring of {span} points (largest factor {top})");
         crate::alloc::check(&what, span as u128, 40)?;
         let cap = span.next_power_of_two();
@@ -82,6 +94,7 @@ impl StaticStream {
             ms,
             samples: 0,
             points: 0,
+            bounded,
             offset: None,
             acc: Dd::ZERO,
             prefix: Dd::ZERO,
@@ -105,6 +118,18 @@ impl StaticStream {
 
     pub fn samples(&self) -> usize {
         self.samples
+    }
+
+    pub fn rate(&self) -> f64 {
+        1.0 / self.tau0
+    }
+
+    pub fn data_type(&self) -> DataType {
+        self.dt
+    }
+
+    pub fn estimator(&self) -> Estimator {
+        self.est
     }
 
     /// Appends samples; an infinite one is refused (nothing of the chunk is kept).
@@ -148,6 +173,14 @@ impl StaticStream {
 
     fn place(&mut self, x: Dd) {
         let p = self.points;
+        if !self.bounded && p == self.x.len() {
+            // the whole record is kept: the rings never wrap, so they grow in place
+            let n = 2 * p;
+            self.x.resize(n, Dd::ZERO);
+            self.pre.resize(n, Dd::ZERO);
+            self.gaps.resize(n, 0);
+            self.mask = n - 1;
+        }
         let k = self.mask;
         self.x[p & k] = x;
         self.pre[p & k] = self.prefix;
@@ -210,14 +243,18 @@ impl StaticStream {
     pub fn curve(&self) -> Curve {
         let unit2 = if self.dt == DataType::Rate { 1.0 } else { 1.0 / (self.tau0 * self.tau0) };
         let top = self.est.max_m(self.points);
-        let (mut m, mut devs, mut ns) = (vec![], vec![], vec![]);
+        let (mut m, mut devs, mut ns, mut dropped) = (vec![], vec![], vec![], vec![]);
         for (j, &f) in self.ms.iter().enumerate().filter(|(_, &f)| f <= top) {
             let s = SumN { sum: self.sums[j].value(), n: self.counts[j] };
+            if s.n < 2 {
+                dropped.push(f);
+                continue;
+            }
             m.push(f);
             devs.push(variance_from(self.est, f, self.tau0, unit2, s).sqrt());
             ns.push(s.n);
         }
-        Curve { m, devs, ns }
+        Curve { m, devs, ns, dropped }
     }
 }
 
@@ -248,7 +285,7 @@ mod tests {
         angle[777] = f64::NAN;
         for (data, dt) in [(&y, DataType::Rate), (&angle, DataType::Angle)] {
             for est in [Estimator::Oadev, Estimator::Adev, Estimator::Mdev, Estimator::Tdev, Estimator::Ohdev, Estimator::Hdev] {
-                let mut s = StaticStream::new(2.0, dt, est, &TauSpec::All, 300).unwrap();
+                let mut s = StaticStream::new(2.0, dt, est, &TauSpec::All, Some(300)).unwrap();
                 for c in data.chunks(777) {
                     s.push(c).unwrap();
                 }
@@ -265,7 +302,48 @@ mod tests {
 
     #[test]
     fn totdev_and_empty_grids_are_refused() {
-        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Totdev, &TauSpec::Octave, 100).is_err());
-        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave, 0).is_err());
+        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Totdev, &TauSpec::Octave, Some(100)).is_err());
+        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Oadev, &TauSpec::Octave, Some(0)).is_err());
+        assert!(StaticStream::new(1.0, DataType::Rate, Estimator::Oadev, &TauSpec::All, None).is_err());
+    }
+
+    #[test]
+    fn an_open_octave_grid_grows_with_the_record_as_the_batch_curve() {
+        let y = lcg_normal(50_000, 9);
+        for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Hdev] {
+            let mut s = StaticStream::new(1.0, DataType::Rate, est, &TauSpec::Octave, None).unwrap();
+            for c in y.chunks(999) {
+                s.push(c).unwrap();
+            }
+            let got = s.curve();
+            let want = crate::compute_data(&y, 1.0, DataType::Rate, est, &TauSpec::Octave, Control::none()).unwrap();
+            assert_eq!(got.m, want.m);
+            assert_eq!(got.ns, want.ns);
+            for (a, b) in got.devs.iter().zip(&want.devs) {
+                assert!((a - b).abs() <= 1e-12 * b, "{}: {a} vs {b}", est.name());
+            }
+        }
+    }
+
+    #[test]
+    fn a_restored_curve_continues_exactly() {
+        let mut y = lcg_normal(30_000, 11);
+        y[100] = f64::NAN;
+        for (bounded, dt) in [(Some(500), DataType::Rate), (None, DataType::Angle)] {
+            let mut a = StaticStream::new(1.0, dt, Estimator::Mdev, &TauSpec::Octave, bounded).unwrap();
+            a.push(&y[..12_345]).unwrap();
+            let state = a.state();
+            let mut b = StaticStream::restore(&state).unwrap();
+            a.push(&y[12_345..]).unwrap();
+            b.push(&y[12_345..]).unwrap();
+            assert_eq!(a.curve(), b.curve());
+            let mut bad = state.clone();
+            bad[state.len() / 2] ^= 1;
+            assert!(StaticStream::restore(&bad).is_err());
+            assert!(StaticStream::restore(&state[..state.len() - 3]).is_err());
+        }
+        // the dynamic stream's state is not a curve's
+        let d = super::super::DynamicStream::fixed(1.0, DataType::Rate, Estimator::Oadev, 100, None, None, None).unwrap();
+        assert!(StaticStream::restore(&d.state()).is_err());
     }
 }
