@@ -56,6 +56,22 @@ def test_davar_stream_equals_batch_for_any_chunking(sizes, est):
     assert_same(parts, batch)
 
 
+@settings(max_examples=10, deadline=None)
+@given(sizes=st.lists(st.integers(1, 5000), min_size=1, max_size=6), phase=st.booleans())
+def test_kdtvar_stream_equals_batch_for_any_chunking(sizes, phase):
+    dt = "phase" if phase else "freq"
+    y = record(15_000, angle=phase)
+    kw = dict(min_window=250, max_window=1000, threshold=3.3, hop=9)
+    batch = dynavar.kdtvar(y, 2.0, dt, **kw)
+    s = dynavar.KdtvarStream(2.0, dt, **kw)
+    parts = pushed(s, y, sizes)
+    assert_same(parts, batch)
+    # each part's intervals are the batch surface's for the noise classes of the span
+    want = batch.confidence(alpha=s.alpha)
+    lo = np.concatenate([r.confidence().lo for r in parts if len(r.epochs)])
+    np.testing.assert_allclose(lo, want.lo, rtol=1e-9)
+
+
 def test_auto_threshold_from_the_calibration_span():
     y = record(30_000)
     s = dynavar.KdtvarStream(10.0, min_window=250, max_window=1000)
