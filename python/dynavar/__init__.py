@@ -13,6 +13,7 @@ from .stream import DavarStream, KdtvarStream, StaticStream
 from .noise import NoiseFit, fit_noise
 from . import io, simulate
 from .analysis import Analysis, analyze
+from .fleet import batch
 from .errors import (
     DynavarError,
     InternalError,
@@ -49,6 +50,7 @@ __all__ = [
     "io",
     "analyze",
     "Analysis",
+    "batch",
     "confidence",
     "Confidence",
     "DynavarError",

@@ -21,16 +21,21 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _analyze(args) -> int:
+def _analyze_options(args) -> dict:
+    """The options of :func:`dynavar.analyze` the command line gives (analyze and batch)."""
     from ._input import threshold_option
+
+    return dict(rate=args.rate, units=args.units, columns=args.column, data_type=args.data_type, method=args.method,
+                window=args.window, min_window=args.min_window, max_window=args.max_window, window_step=args.window_step,
+                threshold=threshold_option(args.threshold), hop=args.hop, time_column=args.time_column, time_unit=args.time_unit,
+                topic=args.topic, ignore_time=args.ignore_time)
+
+
+def _analyze(args) -> int:
     from .analysis import analyze
 
-    threshold = threshold_option(args.threshold)
     run = args.run_progress
-    res = analyze(args.file, rate=args.rate, units=args.units, columns=args.column, data_type=args.data_type, method=args.method,
-                  window=args.window, min_window=args.min_window, max_window=args.max_window, window_step=args.window_step,
-                  threshold=threshold, hop=args.hop, time_column=args.time_column, time_unit=args.time_unit, topic=args.topic,
-                  ignore_time=args.ignore_time, out=args.out or "dynavar-out", progress=run)
+    res = analyze(args.file, out=args.out or "dynavar-out", progress=run, **_analyze_options(args))
     for name in res.skipped:
         sys.stderr.write(f"dynavar: note: column {name!r} is constant (a dead axis?) or nearly empty; skipped\n")
     res.release_samples()  # the outputs need the results only
@@ -48,6 +53,45 @@ def _analyze(args) -> int:
             f = a.fit
             print(f"  {a.name} ({a.axis.sensor or a.units}): N = {f.N:.4g} {f.units['N']}, B = {f.B:.4g} {f.units['B']}, "
                   f"K = {f.K:.4g} {f.units['K']}; {a.verdict}")
+    return 0
+
+
+def _batch(args) -> int:
+    from .fleet import batch, connect
+
+    opts = _analyze_options(args)
+    try:
+        client, cluster = connect(args.scheduler)
+    except ImportError as exc:
+        raise _InputError(str(exc)) from None
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=1, desc="files", unit="file")
+
+    def progress(done, total):
+        if bar is not None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    if not args.quiet:
+        print(f"dynavar: Dask dashboard at {client.dashboard_link}", file=sys.stderr)
+    try:
+        table = batch(args.files, args.out, client=client, resume=args.resume, spread=args.spread, progress=progress, **opts)
+    finally:
+        if bar is not None:
+            bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    bad = table[table["status"] != "ok"]
+    if not args.quiet:
+        print(f"dynavar: {table['file'].nunique()} files, {int((table['status'] == 'ok').sum())} axes; "
+              f"{bad['file'].nunique()} failed; wrote {args.out}/fleet.csv, fleet.parquet and report.html")
+        for _, r in bad.iterrows():
+            print(f"  failed: {r['file']}: {r['error']}")
     return 0
 
 
@@ -89,6 +133,25 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     a = sub.add_parser("analyze", help="analyse a recording and write a report")
     a.add_argument("file", help="CSV/TSV/whitespace text (.gz ok), .npy, .parquet, or a ROS bag")
+    _add_analyze_options(a)
+    a.add_argument("--out", help="output directory (default: dynavar-out)")
+    a.add_argument("--quiet", action="store_true", help="no progress bar, no summary lines")
+    a.add_argument("--profile", action="store_true", help="print where the time went (read, per axis, figures, report)")
+    a.set_defaults(func=_analyze)
+    b = sub.add_parser("batch", help="analyse many recordings on Dask: one report per file, a fleet table and report")
+    b.add_argument("files", nargs="+", help="files or glob patterns ('runs/**/*.bag', quoted)")
+    b.add_argument("--out", required=True, help="fleet directory: <name>/ per file, fleet.csv, fleet.parquet, report.html")
+    b.add_argument("--scheduler", default="local", help="'local' (a LocalCluster sized to the machine) or a scheduler address tcp://host:8786")
+    b.add_argument("--resume", action="store_true", help="skip the files whose results in --out are complete")
+    b.add_argument("--spread", type=float, default=3.0, help="flag units this many robust standard deviations from the median (default 3)")
+    b.add_argument("--quiet", action="store_true")
+    _add_analyze_options(b)
+    b.set_defaults(func=_batch)
+    _more_commands(p, sub)
+    return p
+
+
+def _add_analyze_options(a) -> None:
     a.add_argument("--rate", type=float, help="sampling rate in Hz (default: from a time column)")
     a.add_argument("--column", action="append", help="axis column name or 1-based number (repeatable; default: all)")
     a.add_argument("--time-column", help="name of the time column (default: t, time, timestamp, ...)")
@@ -105,10 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--window-step", type=float)
     a.add_argument("--threshold", default="auto", help="kurtosis threshold k, or 'auto'")
     a.add_argument("--hop", type=int)
-    a.add_argument("--out", help="output directory (default: dynavar-out)")
-    a.add_argument("--quiet", action="store_true", help="no progress bar, no summary lines")
-    a.add_argument("--profile", action="store_true", help="print where the time went (read, per axis, figures, report)")
-    a.set_defaults(func=_analyze)
+
+
+def _more_commands(p, sub) -> None:
     s = sub.add_parser("simulate", help="write a simulated record as CSV")
     s.add_argument("scenario", choices=["paper-step", "fog-startup", "gyro"])
     s.add_argument("--out", required=True)
@@ -126,7 +188,6 @@ def build_parser() -> argparse.ArgumentParser:
     from .watch import add_parser as add_watch
 
     add_watch(sub)
-    return p
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,241 @@
+"""Fleets: many recordings analysed on Dask, one table and one report over all of them.
+
+:func:`batch` runs :func:`dynavar.analyze` on every file as a task of a ``dask.distributed``
+cluster (a :class:`~distributed.LocalCluster` sized to the machine by default, or an existing
+scheduler), writes each file's report into ``out/<name>/`` exactly as ``dynavar analyze`` would,
+and gathers one row per file and axis into ``out/fleet.csv`` and ``out/fleet.parquet``: the
+IEEE-952 coefficients with their uncertainties, the sampling and the verdict. ``out/report.html``
+shows the distributions of N, B and K over the fleet, flags the units outside a robust spread and
+links to each file's report. A file that fails is a row with its one-line error; it does not stop
+the others. Each file's rows are written last into its directory (``fleet-rows.json``), so with
+``resume=True`` a rerun skips the files already complete and an interrupted batch loses nothing.
+
+Dask is an optional dependency: ``pip install "dynavar[dask]"``.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import pathlib
+import uuid
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+
+ROWS = "fleet-rows.json"
+COLUMNS = ["file", "name", "axis", "status", "error", "sensor", "units", "rate_hz", "rate_source", "samples", "missing",
+           "N", "N_sd", "N_unit", "B", "B_sd", "B_unit", "K", "K_sd", "K_unit", "verdict", "report"]
+
+
+def need_dask():
+    """The ``distributed`` module, or an error that says how to install it."""
+    try:
+        import distributed
+    except ImportError:
+        raise ImportError('dynavar batch needs Dask: pip install "dynavar[dask]"') from None
+    return distributed
+
+
+def expand(paths) -> list:
+    """The files that `paths` (paths or glob patterns, ``**`` recursive) name, sorted, each once."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    found = []
+    for p in paths:
+        p = os.fspath(p)
+        hits = sorted(glob.glob(p, recursive=True)) if glob.has_magic(p) else [p]
+        found += [h for h in hits if not os.path.isdir(h)]
+    seen, out = set(), []
+    for f in found:
+        key = os.path.abspath(f)
+        if key not in seen:
+            seen.add(key)
+            out.append(f)
+    if not out:
+        raise InvalidArgumentError(f"paths={list(paths)!r} name no file")
+    return out
+
+
+def names(files) -> dict:
+    """A directory name per file: its stem, with as many parent directories as it takes to tell
+    files of the same stem apart (``a/run.bag``, ``b/run.bag`` -> ``a_run``, ``b_run``)."""
+    parts = {f: pathlib.Path(os.path.abspath(f)).with_suffix("").parts for f in files}
+    depth = {f: 1 for f in files}
+    while True:
+        label = {f: "_".join(parts[f][-depth[f]:]) for f in files}
+        clash = [f for f in files if list(label.values()).count(label[f]) > 1 and depth[f] < len(parts[f])]
+        if not clash:
+            return {f: label[f].strip("_") or "record" for f in files}
+        for f in clash:
+            depth[f] += 1
+
+
+def rows_of(path, name, summary) -> list:
+    """The fleet rows of one analysed file, from its summary."""
+    samp = summary.get("sampling") or {}
+    out = []
+    for axis, a in summary["axes"].items():
+        c = a["static"]["coefficients"]
+        row = {"file": os.fspath(path), "name": name, "axis": axis, "status": "ok", "error": "", "sensor": a.get("sensor"),
+               "units": a.get("units"), "rate_hz": summary.get("rate_hz"), "rate_source": samp.get("rate_source"),
+               "samples": summary.get("samples"), "missing": samp.get("missing"), "verdict": a.get("verdict"),
+               "report": f"{name}/report.html"}
+        for k in "NBK":
+            row[k], row[f"{k}_sd"], row[f"{k}_unit"] = c[k]["value"], c[k]["uncertainty"], c[k]["unit"]
+        out.append(row)
+    return out
+
+
+def failed_row(path, name, exc) -> dict:
+    row = dict.fromkeys(COLUMNS)
+    row.update(file=os.fspath(path), name=name, status="error", error=" ".join(str(exc).split()) or type(exc).__name__)
+    return row
+
+
+def analyse_one(path, out_dir, options) -> list:
+    """One file, as ``dynavar analyze`` would: its report in `out_dir`, its rows (also written
+    into `out_dir/fleet-rows.json`, last, as the mark of a complete result). A failure is a row."""
+    from .analysis import analyze
+
+    out_dir = pathlib.Path(out_dir)
+    name = out_dir.name
+    try:
+        res = analyze(path, out=out_dir, **options)
+        res.release_samples()
+        summary = res.report(out_dir)
+        rows = rows_of(path, name, summary)
+    except Exception as exc:  # the fleet goes on; the table says what went wrong
+        return [failed_row(path, name, exc)]
+    tmp = out_dir / (ROWS + ".part")
+    tmp.write_text(json.dumps(rows, default=_plain))
+    os.replace(tmp, out_dir / ROWS)
+    return rows
+
+
+def _plain(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(type(v).__name__)
+
+
+def connect(scheduler="local"):
+    """(client, cluster): a LocalCluster of one single-threaded worker process per core for
+    ``"local"`` (cluster to close after the client), else a client of the scheduler at that
+    address (cluster None)."""
+    distributed = need_dask()
+    if scheduler in (None, "local"):
+        cluster = distributed.LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0")
+        return distributed.Client(cluster), cluster
+    return distributed.Client(scheduler), None
+
+
+def batch(paths, out, client=None, *, scheduler="local", resume=False, spread=3.0, progress=None, **analyze_options):
+    """Analyse every file `paths` names on a Dask cluster; the fleet table as a DataFrame.
+
+    Parameters
+    ----------
+    paths : str, path or list of them
+        Files or glob patterns (``"runs/**/*.bag"``).
+    out : path
+        Fleet directory: ``out/<name>/`` per file (as ``dynavar analyze`` writes it),
+        ``out/fleet.csv``, ``out/fleet.parquet`` and ``out/report.html``.
+    client : distributed.Client, optional
+        The cluster to use; by default one is made from `scheduler`.
+    scheduler : "local" or str, default "local"
+        ``"local"``: a LocalCluster with one single-threaded worker process per core; else the
+        address of a running scheduler (``"tcp://host:8786"``).
+    resume : bool, default False
+        Skip the files whose results in `out` are complete (their ``fleet-rows.json``).
+    spread : float, default 3.0
+        A unit is flagged in the report when its N, B or K lies more than `spread` robust
+        standard deviations (1.4826 x the median absolute deviation, on a log scale) from the
+        fleet's median.
+    progress : callable, optional
+        ``progress(done, total)`` after each file.
+    **analyze_options
+        Options of :func:`dynavar.analyze` (``rate``, ``units``, ``method``, ...), the same for
+        every file.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per file and axis (columns :data:`COLUMNS`); a failed file has one row with
+        ``status == "error"`` and its message.
+    """
+    import pandas as pd
+
+    files = expand(paths)
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    label = names(files)
+    rows, todo = {}, []
+    for f in files:
+        done = out / label[f] / ROWS
+        if resume and done.is_file():
+            rows[f] = json.loads(done.read_text())
+        else:
+            todo.append(f)
+    if todo:
+        cl, cluster = (client, None) if client is not None else connect(scheduler)
+        try:
+            from distributed import as_completed
+
+            run = uuid.uuid4().hex[:8]  # a key of its own per run: Dask would hand back an earlier run's result
+            futures = {cl.submit(analyse_one, f, os.fspath(out / label[f]), analyze_options, key=f"dynavar-{label[f]}-{run}"): f for f in todo}
+            total, n = len(files), len(files) - len(todo)
+            for fut in as_completed(futures):
+                f = futures[fut]
+                try:
+                    rows[f] = fut.result()
+                except Exception as exc:  # a worker lost, a task that could not run
+                    rows[f] = [failed_row(f, label[f], exc)]
+                n += 1
+                if progress is not None:
+                    progress(n, total)
+        finally:
+            if cluster is not None:
+                cl.close()
+                cluster.close()
+    table = pd.DataFrame([r for f in files for r in rows[f]], columns=COLUMNS)
+    table = table.astype({"samples": "Int64", "missing": "Int64"})
+    _write(table, out, spread)
+    return table
+
+
+def flags(table, spread: float):
+    """Per row, the coefficients outside `spread` robust standard deviations of the fleet's
+    median (log scale, per sensor kind and unit), as a string such as ``"B K"``."""
+    ok = table["status"] == "ok"
+    out = [""] * len(table)
+    for k in "NBK":
+        v = table[k].astype(float).where(ok & (table[k].astype(float) > 0))
+        for _, idx in table.groupby([table["sensor"].fillna(""), table[f"{k}_unit"].fillna("")]).groups.items():
+            x = np.log10(v.loc[idx].dropna())
+            if len(x) < 3:
+                continue
+            med = float(np.median(x))
+            mad = 1.4826 * float(np.median(np.abs(x - med)))
+            if mad == 0 or not math.isfinite(mad):
+                continue
+            for i in x.index[np.abs(x - med) > spread * mad]:
+                out[table.index.get_loc(i)] += (" " if out[table.index.get_loc(i)] else "") + k
+    return out
+
+
+def _write(table, out: pathlib.Path, spread: float) -> None:
+    from .fleet_report import render
+
+    table = table.copy()
+    table["outside"] = flags(table, spread)
+    for name, write in (("fleet.csv", lambda p: table.to_csv(p, index=False)), ("fleet.parquet", lambda p: table.to_parquet(p, index=False))):
+        tmp = out / (name + ".part")
+        write(tmp)
+        os.replace(tmp, out / name)
+    tmp = out / "report.html.part"
+    tmp.write_text(render(table, spread), encoding="utf-8")
+    os.replace(tmp, out / "report.html")

@@ -1,0 +1,85 @@
+"""The fleet's ``report.html``: the distributions of N, B and K over the units, the units outside
+the chosen spread, the files that failed, and a link to every file's own report."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+
+import numpy as np
+
+from .plots import NAMES, pyplot
+from .report import number
+
+
+def _histograms(table) -> str:
+    ok = table[table["status"] == "ok"]
+    out = []
+    for (sensor, unit_n), group in ok.groupby([ok["sensor"].fillna("unknown"), ok["N_unit"].fillna("")]):
+        plt = pyplot()
+        fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+        for ax, k in zip(axes, "NBK"):
+            v = group[k].astype(float)
+            v = v[np.isfinite(v) & (v > 0)]
+            unit = group[f"{k}_unit"].dropna().iloc[0] if group[f"{k}_unit"].notna().any() else ""
+            if len(v):
+                lo, hi = v.min(), v.max()
+                bins = np.geomspace(lo / 1.05, hi * 1.05, min(30, max(5, len(v)))) if hi > lo else 5
+                ax.hist(v, bins=bins, color="C0")
+                ax.set_xscale("log")
+                out_v = group.loc[group["outside"].str.contains(k), k].astype(float)
+                for x in out_v[np.isfinite(out_v)]:
+                    ax.axvline(x, color="C3", lw=1)
+            else:
+                ax.text(0.5, 0.5, "not resolved\nin any unit", ha="center", va="center", transform=ax.transAxes)
+            ax.set_xlabel(f"{k} [{unit}]")
+            ax.set_title(NAMES[k], fontsize=9, loc="left")
+        axes[0].set_ylabel("units")
+        fig.suptitle(f"{sensor} axes ({len(group)}), red: outside the spread")
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.2, top=0.8, wspace=0.3)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        out.append(f"<img alt='distributions' src='data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}'>")
+    return "".join(out)
+
+
+def _row(r, cols) -> str:
+    cells = []
+    for c in cols:
+        v = r[c]
+        if c == "report" and isinstance(v, str) and v:
+            cells.append(f"<td><a href='{html.escape(v)}'>{html.escape(str(r['name']))}</a></td>")
+        elif c in ("N", "B", "K"):
+            sd = r[f"{c}_sd"]
+            val = "not resolved" if not (isinstance(v, float) and np.isfinite(v) and v > 0) else f"{number(v)} &plusmn; {number(sd)} {html.escape(str(r[f'{c}_unit']))}"
+            cells.append(f"<td>{val}</td>")
+        else:
+            cells.append(f"<td>{html.escape('' if v is None or (isinstance(v, float) and np.isnan(v)) else str(v))}</td>")
+    return "<tr>" + "".join(cells) + "</tr>"
+
+
+def render(table, spread: float) -> str:
+    ok = table[table["status"] == "ok"]
+    bad = table[table["status"] != "ok"]
+    outside = ok[ok["outside"] != ""]
+    cols = ["report", "axis", "sensor", "N", "B", "K", "verdict", "outside"]
+    head = "".join(f"<th>{c}</th>" for c in ["file", "axis", "sensor", "N", "B", "K", "verdict", "outside the spread"])
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>dynavar fleet</title><style>"
+        "body{font-family:sans-serif;max-width:75em;margin:auto}img{max-width:100%}table{border-collapse:collapse}"
+        "td,th{padding:2px 8px;border-bottom:1px solid #ddd;text-align:left}</style></head><body>",
+        f"<h1>dynavar fleet</h1><p>{table['file'].nunique()} files, {len(ok)} axes analysed, {bad['file'].nunique()} files failed. "
+        f"A unit is outside the spread when its coefficient lies more than {spread:g} robust standard deviations "
+        "(1.4826 x the median absolute deviation of log10) from the fleet's median, per sensor kind.</p>",
+        _histograms(table),
+        f"<h2>outside the spread ({len(outside)})</h2>",
+        f"<table><tr>{head}</tr>{''.join(_row(r, cols) for _, r in outside.iterrows())}</table>" if len(outside) else "<p>none</p>",
+    ]
+    if len(bad):
+        parts.append(f"<h2>failed ({len(bad)})</h2><table><tr><th>file</th><th>error</th></tr>"
+                     + "".join(f"<tr><td>{html.escape(str(r['file']))}</td><td>{html.escape(str(r['error']))}</td></tr>" for _, r in bad.iterrows())
+                     + "</table>")
+    parts.append(f"<h2>every unit</h2><table><tr>{head}</tr>{''.join(_row(r, cols) for _, r in ok.iterrows())}</table></body></html>")
+    return "".join(parts)

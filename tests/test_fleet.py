@@ -1,0 +1,151 @@
+"""dynavar batch: a fleet of recordings on Dask gives the table serial analyze calls give, on a
+LocalCluster and on a scheduler with two workers started as separate processes; a broken file is
+a row, not the end; --resume completes only what is missing."""
+
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import dynavar
+from dynavar import fleet
+
+distributed = pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    for i, (sub, n_coef) in enumerate([("a", 0.01), ("a", 0.01), ("b", 0.01), ("b", 0.01), ("c", 0.01), ("c", 0.08)]):
+        d = root / sub
+        d.mkdir(exist_ok=True)
+        sim = dynavar.simulate.gyro(20_000, 100.0, N=n_coef, B=0.05, K=0.2, units="deg/s", seed=i)
+        t = np.arange(sim.data.size) / 100.0
+        dynavar.io.write_csv(d / f"unit{i % 2}.csv", {"time_s": t, "rate_dps": sim.data})
+    (root / "c" / "broken.csv").write_text("time_s,rate_dps\n0.0,oops\n")
+    return root
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0")
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def serial(files, **opts):
+    """The coefficients serial analyze calls give, per file and axis."""
+    out = {}
+    for f in files:
+        try:
+            res = dynavar.analyze(f, **opts)
+        except Exception as exc:
+            out[f] = str(exc)
+            continue
+        for a in res.axes:
+            out[(f, a.name)] = (a.fit.N, a.fit.B, a.fit.K, a.verdict)
+    return out
+
+
+def check_against_serial(table, files, opts):
+    want = serial(files, **opts)
+    ok = table[table["status"] == "ok"]
+    assert len(ok) == sum(1 for k in want if isinstance(k, tuple))
+    for _, r in ok.iterrows():
+        assert (r["N"], r["B"], r["K"], r["verdict"]) == want[(r["file"], r["axis"])]
+    bad = table[table["status"] == "error"]
+    assert list(bad["file"]) == [f for f in files if isinstance(want.get(f), str)]
+    for _, r in bad.iterrows():
+        assert r["error"] == " ".join(want[r["file"]].split())
+
+
+def test_fleet_on_a_local_cluster_equals_serial_analyze(runs, client, tmp_path):
+    opts = dict(method="davar", window=4000)
+    table = dynavar.batch(str(runs / "**" / "*.csv"), tmp_path / "fleet", client=client, **opts)
+    files = fleet.expand(str(runs / "**" / "*.csv"))
+    assert len(files) == 7 and table["file"].nunique() == 7
+    check_against_serial(table, files, opts)
+    out = tmp_path / "fleet"
+    # one report per file, as dynavar analyze writes it, in a directory named after the file
+    for name in ("a_unit0", "a_unit1", "b_unit0", "c_unit1"):
+        assert (out / name / "report.html").is_file() and (out / name / "summary.json").is_file()
+    back = pd.read_csv(out / "fleet.csv")
+    np.testing.assert_allclose(back["N"].dropna(), table["N"].dropna(), rtol=1e-12)
+    assert pd.read_parquet(out / "fleet.parquet")["name"].tolist() == table["name"].tolist()
+    page = (out / "report.html").read_text()
+    assert "7 files, 6 axes analysed, 1 files failed" in page and "a_unit0/report.html" in page
+    # the unit with 8 times the angle random walk of the others is flagged
+    flagged = pd.read_csv(out / "fleet.csv", keep_default_na=False)
+    assert flagged.loc[flagged["outside"].str.contains("N"), "name"].tolist() == ["c_unit1"]
+
+
+def test_resume_completes_only_what_is_missing(runs, client, tmp_path):
+    out = tmp_path / "fleet"
+    first = dynavar.batch(str(runs / "a" / "*.csv"), out, client=client, method="static")
+    stamp = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/report.html")}
+    # an interrupted batch: one file's result never completed (its rows are written last)
+    (out / "unit1" / fleet.ROWS).unlink()
+    time.sleep(0.01)
+    again = dynavar.batch(str(runs / "a" / "*.csv"), out, client=client, method="static", resume=True)
+    assert (out / "unit0" / "report.html").stat().st_mtime_ns == stamp["unit0"]  # skipped
+    assert (out / "unit1" / "report.html").stat().st_mtime_ns != stamp["unit1"]  # redone
+    pd.testing.assert_frame_equal(first, again)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_fleet_on_a_separate_scheduler_and_two_workers(runs, tmp_path):
+    port = free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    dask_cli = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [subprocess.Popen(dask_cli + ["--host", "127.0.0.1", "--port", str(port), "--dashboard-address", ":0"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1", "--nworkers", "1"],
+                                          env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with distributed.Client(addr, timeout=60) as c:
+            c.wait_for_workers(2, timeout=60)
+        r = subprocess.run([sys.executable, "-m", "dynavar.cli", "batch", str(runs / "**" / "*.csv"), "--out", str(tmp_path / "f"),
+                            "--scheduler", addr, "--method", "static"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert "failed: " in r.stdout and "broken.csv" in r.stdout
+        table = pd.read_csv(tmp_path / "f" / "fleet.csv")
+        files = fleet.expand(str(runs / "**" / "*.csv"))
+        check_against_serial(table, files, dict(method="static"))  # through the CSV: every digit kept
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def test_names_expand_and_flags():
+    assert fleet.names(["x/a/run.bag", "x/b/run.bag", "x/b/other.bag"]) == {"x/a/run.bag": "a_run", "x/b/run.bag": "b_run", "x/b/other.bag": "other"}
+    with pytest.raises(dynavar.InvalidArgumentError, match="name no file"):
+        fleet.expand(["/nonexistent/*.bag"])
+    t = pd.DataFrame({"status": ["ok"] * 6, "sensor": ["gyro"] * 6, "N": [1.0, 1.1, 0.9, 1.05, 0.95, 5.0], "N_unit": ["u"] * 6,
+                      "B": [1.0] * 6, "B_unit": ["u"] * 6, "K": [0.0] * 6, "K_unit": ["u"] * 6})
+    assert fleet.flags(t, 3.0) == ["", "", "", "", "", "N"]
+
+
+def test_without_dask_batch_says_how_to_install(monkeypatch, capsys, tmp_path):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(ImportError, match=r'pip install "dynavar\[dask\]"'):
+        fleet.need_dask()
+    from dynavar.cli import main
+
+    assert main(["batch", str(tmp_path / "*.csv"), "--out", str(tmp_path / "o")]) == 2
+    assert 'pip install "dynavar[dask]"' in capsys.readouterr().err
