@@ -12,6 +12,7 @@ import numbers
 
 import numpy as np
 
+from ._spill import from_chunked, is_chunked
 from .errors import InvalidArgumentError, TooShortError
 
 DATA_TYPES = {"freq": "freq", "rate": "freq", "frequency": "freq", "phase": "phase", "angle": "phase"}
@@ -21,13 +22,18 @@ TAU_KEYWORDS = ("octave", "decade", "all")
 def as_data(data, name: str = "data") -> np.ndarray:
     """Return `data` as a contiguous 1-D float64 array, or raise naming what is wrong.
 
-    A masked array's masked entries become NaN (missing samples). Numbers of any real dtype
+    A masked array's masked entries become NaN (missing samples). A memory-mapped array
+    (``np.load(..., mmap_mode="r")``, ``np.memmap``) of float64 is used where it lies; a chunked
+    source (a ``dask.array``, a Zarr array) is written chunk by chunk into a memory-mapped
+    temporary file (:mod:`dynavar._spill`), never held whole in memory. Numbers of any real dtype
     are converted; booleans, complex values, dates and durations (datetime64, timedelta64),
     strings, ``None`` and other objects are refused rather than converted: a number made from
     them would mean nothing the user intended.
     """
     if isinstance(data, (str, bytes)):
         raise InvalidArgumentError(f"{name} must be a 1-D array of numbers, got a {type(data).__name__}")
+    if is_chunked(data):
+        return from_chunked(data, name)
     mask = None
     if isinstance(data, np.ma.MaskedArray):
         mask = np.ma.getmaskarray(data)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _spill
 from .record import FileFormatError
 
 
@@ -41,14 +42,17 @@ def fill_arrays(tables, n: int) -> dict:
     """The numpy arrays of :func:`arrow_arrays` for a table that arrives in pieces (`tables`,
     together `n` rows), each piece copied into arrays of length n made at the first piece. A
     column whose type widens in a later piece (an integer column meeting its first null) is
-    converted once, as the whole table would have been."""
+    converted once, as the whole table would have been. A numeric column of at least
+    ``dynavar._spill.SPILL_BYTES`` is made in a memory-mapped temporary file."""
     out, pos = {}, 0
     for t in tables:
         k = t.num_rows
         for name, v in arrow_arrays(t).items():
             dst = out.get(name)
             if dst is None:
-                dst = out[name] = np.empty(n, dtype=v.dtype)
+                # a column too large to hold goes into a mapped file (dynavar._spill)
+                big = v.dtype.kind in "iuf" and n * v.dtype.itemsize >= _spill.SPILL_BYTES
+                dst = out[name] = _spill.mapped(n, v.dtype) if big else np.empty(n, dtype=v.dtype)
             elif dst.dtype != v.dtype:
                 wide = np.result_type(dst.dtype, v.dtype) if dst.dtype.kind in "iuf" and v.dtype.kind in "iuf" else object
                 dst = out[name] = dst.astype(wide)
