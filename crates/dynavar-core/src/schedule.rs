@@ -197,17 +197,17 @@ impl Schedule {
 
     /// `est` on every window of `data` at the taus of [`Schedule::factors`].
     ///
-    /// A record longer than `2 PIECE` samples whose evaluation would prepare the record's
-    /// angle series (every estimator but OADEV and OHDEV, and those on a record with gaps) is
-    /// evaluated in pieces: runs of windows whose starts lie within `PIECE` samples, each on
-    /// its own span of the record, so the working set is the series of one piece (16 to 32
-    /// bytes a sample of `PIECE` plus the longest window), not of the record. Each window's
-    /// values are its own samples' either way; the pieces change only the offset the series
-    /// is taken from, so the values agree with the whole-record evaluation to rounding.
+    /// A record longer than `2 PIECE` samples is evaluated in pieces: runs of windows whose
+    /// starts lie within `PIECE` samples, each on its own span of the record, so the working set
+    /// is that of one piece (the angle series, 16 to 32 bytes a sample, or the block sums of
+    /// every tau, about 2 bytes a sample, of `PIECE` samples plus the longest window), not of
+    /// the record. Each window's values are its own samples' either way; the pieces change only
+    /// the offset the sums are taken from, so the values agree with the whole-record evaluation
+    /// to rounding.
     pub fn evaluate(&self, data: &[f64], rate: f64, dt: DataType, est: Estimator, taus: Option<&TauSpec>, ctl: &Control) -> Result<DynamicOutput> {
         self.check_data(data)?;
         let ms = self.factors(est, dt, rate, taus)?;
-        if data.len() > 2 * PIECE && builds_series(data, est)? {
+        if data.len() > 2 * PIECE {
             return evaluate_pieces(data, rate, dt, est, &ms, &self.windows, PIECE, ctl);
         }
         evaluate_data(data, rate, dt, est, &ms, &self.windows, ctl)
@@ -216,15 +216,6 @@ impl Schedule {
 
 /// Window starts per piece of [`Schedule::evaluate`] on long records.
 pub const PIECE: usize = 1 << 23;
-
-/// Whether the dynamic engine would prepare the whole record's angle series for `est` (it
-/// makes the points tile by tile only for OADEV and OHDEV on records without gaps).
-fn builds_series(data: &[f64], est: Estimator) -> Result<bool> {
-    if est.overlapping_interior() != est || est.family().modified {
-        return Ok(true);
-    }
-    Ok(crate::series::scan_mean(data)?.nan > 0)
-}
 
 /// [`evaluate_data`] over runs of windows whose starts lie within `piece` samples, each run on
 /// the span of the record its windows cover; the rows put back in the windows' order.
