@@ -70,7 +70,11 @@ def test_the_command_line_has_freed_blocks_returned_to_the_system():
 
     if not hasattr(ctypes.CDLL(None), "mallinfo2"):
         pytest.skip("glibc before 2.33 has no mallinfo2")
-    mapped = {m: int(subprocess.run([sys.executable, "-c", code, m], capture_output=True, text=True, check=True).stdout) for m in ("default", "set")}
+    # glibc's own default, whatever an earlier test left in the environment (Dask's nanny sets
+    # MALLOC_TRIM_THRESHOLD_, which turns the dynamic threshold off)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    mapped = {m: int(subprocess.run([sys.executable, "-c", code, m], capture_output=True, text=True, check=True, env=env).stdout)
+              for m in ("default", "set")}
     assert mapped == {"default": 0, "set": 1}
 
 
