@@ -149,3 +149,30 @@ def test_without_dask_batch_says_how_to_install(monkeypatch, capsys, tmp_path):
 
     assert main(["batch", str(tmp_path / "*.csv"), "--out", str(tmp_path / "o")]) == 2
     assert 'pip install "dynavar[dask]"' in capsys.readouterr().err
+
+
+def test_resume_after_a_killed_batch(runs, tmp_path):
+    """A batch killed (SIGKILL, no cleanup) after some files completed: --resume analyses only
+    the others and the fleet table is that of an uninterrupted batch."""
+    import signal
+
+    out = tmp_path / "fleet"
+    args = [sys.executable, "-m", "dynavar.cli", "batch", str(runs / "**" / "*.csv"), "--out", str(out), "--quiet",
+            "--method", "kdtvar", "--min-window", "500", "--max-window", "2000"]
+    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 180
+        while not list(out.glob(f"*/{fleet.ROWS}")) and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.05)
+    finally:
+        os.killpg(p.pid, signal.SIGKILL)  # the command, its cluster and its workers
+        p.wait()
+    done = {f.parent.name: (f.parent / "report.html").stat().st_mtime_ns for f in out.glob(f"*/{fleet.ROWS}")}
+    assert done, "no file completed before the kill"
+    r = subprocess.run(args + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    for name, stamp in done.items():
+        assert (out / name / "report.html").stat().st_mtime_ns == stamp, name  # not redone
+    table = pd.read_csv(out / "fleet.csv")
+    files = fleet.expand(str(runs / "**" / "*.csv"))
+    check_against_serial(table, files, dict(method="kdtvar", min_window=500, max_window=2000))

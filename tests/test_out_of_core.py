@@ -112,18 +112,24 @@ def anonymous_peak(f):
     return out, peak[0] - base
 
 
-def test_long_memory_mapped_record_in_pieces(tmp_path):
-    """2e7 samples (160 MB) memory-mapped: DTVAR is evaluated in pieces, each window still its own
-    samples' TOTDEV, with a working set far below the record's series (320 MB)."""
+@pytest.fixture(scope="module")
+def big(tmp_path_factory):
+    """2e7 samples (160 MB), memory-mapped."""
     n = 20_000_000
-    path = tmp_path / "big.npy"
+    path = tmp_path_factory.mktemp("big") / "big.npy"
     mm = np.lib.format.open_memmap(path, mode="w+", dtype=np.float64, shape=(n,))
     rng = np.random.default_rng(5)
     for a in range(0, n, 1 << 22):
         mm[a : a + (1 << 22)] = 1e3 + rng.standard_normal(min(1 << 22, n - a))
     mm.flush()
     del mm
-    y = np.load(path, mmap_mode="r")
+    return np.load(path, mmap_mode="r")
+
+
+def test_long_memory_mapped_record_in_pieces(big):
+    """DTVAR on 2e7 memory-mapped samples is evaluated in pieces, each window still its own
+    samples' TOTDEV, with a working set far below the record's series (320 MB)."""
+    y = big
     r, peak = anonymous_peak(lambda: dynavar.davar(y, 100.0, window=100_000, hop=20_000, estimator="totdev"))
     assert peak < 200, peak
     for e in (0, len(r.start) // 2, len(r.start) - 1):
@@ -131,3 +137,33 @@ def test_long_memory_mapped_record_in_pieces(tmp_path):
         np.testing.assert_allclose(r.devs[e], dynavar.totdev(w, 100.0, taus=r.taus).devs, rtol=1e-11)
     _, peak = anonymous_peak(lambda: dynavar.oadev(y, 100.0))
     assert peak < 50, peak
+
+
+@pytest.mark.parametrize("name, call", [
+    ("adev", lambda y: dynavar.adev(y, 100.0)),
+    ("hdev", lambda y: dynavar.hdev(y, 100.0)),
+    ("mdev decade", lambda y: dynavar.mdev(y, 100.0, taus="decade")),
+    ("totdev explicit", lambda y: dynavar.totdev(y, 100.0, taus=[0.03, 7.0, 900.0])),
+])
+def test_exact_kernels_spill_their_series_to_a_mapped_file(big, name, call):
+    """The estimators that prepare the record's angle series (16 to 36 bytes a sample) keep it in
+    a mapped file from the spill size on: the same numbers bit for bit, a few MB of anonymous
+    memory instead of hundreds."""
+    y = big[:6_000_000]
+    try:
+        dynavar.set_spill_size(1 << 20)
+        assert dynavar.spill_size() == 1 << 20
+        spilled, peak = anonymous_peak(lambda: call(y))
+    finally:
+        assert dynavar.set_spill_size() == 1 << 30  # the default restored
+    held, peak_held = anonymous_peak(lambda: call(y))
+    np.testing.assert_array_equal(spilled.devs, held.devs)
+    np.testing.assert_array_equal(spilled.ns, held.ns)
+    assert peak < 20 and peak_held > 80, (peak, peak_held)
+
+
+def test_spill_size_refusals():
+    with pytest.raises(dynavar.InvalidArgumentError, match="nbytes=0 must be >= 1"):
+        dynavar.set_spill_size(0)
+    with pytest.raises(dynavar.InvalidArgumentError, match="whole number"):
+        dynavar.set_spill_size(1.5)

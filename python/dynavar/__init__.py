@@ -23,7 +23,7 @@ from .errors import (
     TooLargeError,
     TooShortError,
 )
-from ._memory import memory_limit, set_memory_limit
+from ._memory import memory_limit, set_memory_limit, set_spill_size, spill_size
 from .static import StaticResult, adev, from_allantools, hdev, mdev, oadev, ohdev, tdev, totdev
 
 __all__ = [
@@ -61,5 +61,7 @@ __all__ = [
     "TooLargeError",
     "set_memory_limit",
     "memory_limit",
+    "set_spill_size",
+    "spill_size",
     "InternalError",
 ]

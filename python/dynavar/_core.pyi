@@ -41,6 +41,10 @@ def set_memory_limit(bytes: int) -> None:
     """The largest single allocation the core makes on a caller's behalf."""
 
 def memory_limit() -> int: ...
+def set_spill_bytes(bytes: int) -> None:
+    """Arrays of the record's length from this size on live in a mapped temporary file."""
+
+def spill_bytes() -> int: ...
 def noise_id(data: F64, rate: float, data_type: str, ms: list[int], dmax: int) -> tuple[I64, F64, list[str]]:
     """(alpha, alpha_est, method) at each factor of ms."""
 

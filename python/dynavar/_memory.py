@@ -43,6 +43,38 @@ def set_memory_limit(nbytes=None) -> int:
     return nbytes
 
 
+def set_spill_size(nbytes=None) -> int:
+    """Set the size from which an array of the record's length lives in a memory-mapped
+    temporary file instead of memory, in bytes.
+
+    It applies to the core's angle series, prefix sums and gap counts (16 to 36 bytes a sample,
+    for the estimators that prepare them), to chunked inputs (``dask.array``, Zarr: always
+    mapped) and to the columns read from Parquet files. The file lies in ``$DYNAVAR_TMPDIR``
+    (else the system's temporary directory) and is unlinked at once: nothing stays on disk.
+
+    Parameters
+    ----------
+    nbytes : int, optional
+        The size in bytes (>= 1). ``None`` restores the default, 1 GiB.
+
+    Returns
+    -------
+    int
+        The size now in force.
+    """
+    from . import _spill
+
+    nbytes = _spill.DEFAULT_BYTES if nbytes is None else min(as_count("nbytes", nbytes, 1, what="bytes"), 2**64 - 1)
+    _spill.SPILL_BYTES = nbytes
+    _core.set_spill_bytes(nbytes)
+    return nbytes
+
+
+def spill_size() -> int:
+    """The size of :func:`set_spill_size` in force, in bytes."""
+    return int(_core.spill_bytes())
+
+
 def memory_limit() -> int:
     """The limit of :func:`set_memory_limit` in force, in bytes."""
     return int(_core.memory_limit())
@@ -74,3 +106,6 @@ def return_freed_memory(threshold: int = 1 << 20) -> bool:
         return bool(ctypes.CDLL(None).mallopt(_M_MMAP_THRESHOLD, int(threshold)))
     except (OSError, AttributeError):
         return False
+
+
+set_spill_size()

@@ -15,8 +15,10 @@ import tempfile
 
 import numpy as np
 
-#: Columns of a file at least this large (bytes) are read into a mapped file (io).
-SPILL_BYTES = 1 << 30
+#: The default of :func:`dynavar.set_spill_size`.
+DEFAULT_BYTES = 1 << 30
+#: Arrays at least this large (bytes) are made in a mapped file (:func:`dynavar.set_spill_size`).
+SPILL_BYTES = DEFAULT_BYTES
 
 
 def mapped(n: int, dtype=np.float64) -> np.ndarray:

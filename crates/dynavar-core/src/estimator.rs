@@ -174,7 +174,7 @@ impl Estimator {
 /// sums.
 pub struct Prepared<'a> {
     pub series: &'a Series,
-    pub prefix: Option<(Vec<f64>, Vec<f64>)>,
+    pub prefix: Option<(crate::buf::Buf<f64>, crate::buf::Buf<f64>)>,
 }
 
 impl<'a> Prepared<'a> {

@@ -49,6 +49,7 @@ pub(crate) fn avx2() -> bool {
 }
 
 pub mod alloc;
+pub mod buf;
 pub mod control;
 pub mod dd;
 pub mod dynamic;

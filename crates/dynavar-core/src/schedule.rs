@@ -580,20 +580,43 @@ mod tests {
 /// scaled by a power of two into the safe range when their magnitude lies outside it (the
 /// kurtosis is blind to the scale; its fourth moments are not: see
 /// [`crate::series::normalised`]). Fails on empty, all-NaN or infinite data.
-pub fn kurtosis_input(data: &[f64], dt: crate::series::DataType) -> Result<(std::borrow::Cow<'_, [f64]>, usize)> {
+pub fn kurtosis_input(data: &[f64], dt: crate::series::DataType) -> Result<(KurtosisInput<'_>, usize)> {
     use crate::series::{normalised, scan_mean};
     use std::borrow::Cow;
     let (x, _) = normalised(data, scan_mean(data)?);
     Ok(match dt {
-        crate::series::DataType::Rate => (x, 0),
+        crate::series::DataType::Rate => (KurtosisInput::Data(x), 0),
         crate::series::DataType::Angle => {
-            let d: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
+            // the differences, in a mapped file when they are large (crate::buf)
+            let n = x.len().saturating_sub(1);
+            let mut d: crate::buf::Buf<f64> = crate::buf::Buf::zeroed(n, &|| format!("the {n} first differences of the angles"))?;
+            for (o, w) in d.iter_mut().zip(x.windows(2)) {
+                *o = w[1] - w[0];
+            }
             // differences of in-range angles may still be far smaller than the angles
-            let (dn, _) = match scan_mean(&d) {
-                Ok(sc) => normalised(&d, sc),
-                Err(_) => (Cow::Borrowed(&d[..]), 0),
-            };
-            (Cow::Owned(dn.into_owned()), 1)
+            if let Ok(sc) = scan_mean(&d) {
+                if let (Cow::Owned(v), _) = normalised(&d, sc) {
+                    d.copy_from_slice(&v);
+                }
+            }
+            (KurtosisInput::Buffer(d), 1)
         }
     })
+}
+
+/// The samples of [`kurtosis_input`]: the data themselves (or their scaled copy), or the
+/// first differences of angle data.
+pub enum KurtosisInput<'a> {
+    Data(std::borrow::Cow<'a, [f64]>),
+    Buffer(crate::buf::Buf<f64>),
+}
+
+impl std::ops::Deref for KurtosisInput<'_> {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        match self {
+            KurtosisInput::Data(c) => c,
+            KurtosisInput::Buffer(b) => b,
+        }
+    }
 }

@@ -20,6 +20,7 @@
 //! its predecessor and recorded. A term that touches a missing sample is left out of its sum and of
 //! its count; the kernels ask [`Gaps`] which terms those are.
 
+use crate::buf::Buf;
 use crate::dd::{two_sum, Dd};
 
 use crate::error::{CoreError, Result};
@@ -55,9 +56,9 @@ pub enum Gaps {
     None,
     /// Missing rate samples: `c[p]` counts the missing rates among `y_1..y_p`, i.e. those between
     /// angle points 0 and p. A term spanning points `a..=b` touches rates `a+1..=b`.
-    Rate(Vec<u32>),
+    Rate(Buf<u32>),
     /// Missing angle points: `c[p]` counts the missing points among `x_0..x_{p-1}` (length N+1).
-    Point(Vec<u32>),
+    Point(Buf<u32>),
 }
 
 impl Gaps {
@@ -92,13 +93,24 @@ impl Gaps {
     }
 }
 
+/// A zeroed array of the record's length: in a mapped file from the spill size on
+/// ([`crate::buf`]); should the file not be made (no space, no temporary directory), on the
+/// heap; should that fail too, a panic naming the size (the binding turns it into an error).
+fn buffer<T: crate::alloc::Zeroable>(n: usize) -> Buf<T> {
+    let what = || format!("an array of {n} points of the record's angle series");
+    Buf::zeroed(n, &what).unwrap_or_else(|first| match crate::alloc::zeroed(n, &what) {
+        Ok(v) => Buf::from_vec(v),
+        Err(e) => panic!("{e} (and {first})"),
+    })
+}
+
 /// The prepared angle series.
 #[derive(Debug, Clone)]
 pub struct Series {
     /// High parts of the angle points (N of them).
-    pub hi: Vec<f64>,
+    pub hi: Buf<f64>,
     /// Low parts: `x_p = hi[p] + lo[p]` exactly.
-    pub lo: Vec<f64>,
+    pub lo: Buf<f64>,
     /// Missing samples.
     pub gaps: Gaps,
     /// Sampling interval in seconds.
@@ -330,7 +342,7 @@ pub(crate) fn chunk_run(start: Dd, ys: &[f64], mean: f64, mut put: impl FnMut(us
 /// then each chunk runs again from its offset, and every point is written once, already split.
 /// The grid comes from an upper bound of the magnitudes (offset plus the chunk's largest running
 /// value), at most one bit coarser than the exact maximum would give.
-fn angle_parallel(y: &[f64], mean: f64) -> (Vec<f64>, Vec<f64>) {
+fn angle_parallel(y: &[f64], mean: f64) -> (Buf<f64>, Buf<f64>) {
     use rayon::prelude::*;
     let m = y.len();
     let scan: Vec<(Dd, f64)> = y
@@ -348,8 +360,8 @@ fn angle_parallel(y: &[f64], mean: f64) -> (Vec<f64>, Vec<f64>) {
         bound = bound.max(run.hi.abs() + run.lo.abs() + big);
         run.add_dd(t);
     }
-    let mut hi = vec![0.0f64; m + 1];
-    let mut lo = vec![0.0f64; m + 1];
+    let mut hi = buffer::<f64>(m + 1);
+    let mut lo = buffer::<f64>(m + 1);
     let (scale, step) = match grid_exponent(bound * (1.0 + 1e-12)) {
         Some(k) => (2f64.powi(-k), 2f64.powi(k)),
         None => (0.0, 0.0),
@@ -390,19 +402,14 @@ impl Series {
             let (hi, lo) = angle_parallel(y, mean);
             return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean };
         }
-        let mut hi = Vec::with_capacity(m + 1);
-        let mut lo = Vec::with_capacity(m + 1);
-        hi.push(0.0);
-        lo.push(0.0);
-        let mut counts = if nan > 0 { Vec::with_capacity(m + 1) } else { Vec::new() };
+        let mut hi = buffer::<f64>(m + 1);
+        let mut lo = buffer::<f64>(m + 1);
+        let mut counts = buffer::<u32>(if nan > 0 { m + 1 } else { 0 });
         let mut bad = 0u32;
-        if nan > 0 {
-            counts.push(0);
-        }
         // hi carries the rounded running sum, lo the exact rounding errors (not renormalised: the
         // dependency chain is one addition per sample)
         let (mut acc_hi, mut acc_lo) = (0.0f64, 0.0f64);
-        for &v in y {
+        for (k, &v) in y.iter().enumerate() {
             if v.is_nan() {
                 bad += 1;
             } else {
@@ -412,10 +419,10 @@ impl Series {
                 acc_lo += e + dl;
             }
             if nan > 0 {
-                counts.push(bad);
+                counts[k + 1] = bad;
             }
-            hi.push(acc_hi);
-            lo.push(acc_lo);
+            hi[k + 1] = acc_hi;
+            lo[k + 1] = acc_lo;
         }
         split_on_grid(&mut hi, &mut lo);
         let gaps = if nan > 0 { Gaps::Rate(counts) } else { Gaps::None };
@@ -425,27 +432,24 @@ impl Series {
     fn from_angle(x: &[f64], tau0: f64, nan: usize) -> Self {
         let n = x.len();
         let first = x.iter().copied().find(|v| !v.is_nan()).unwrap_or(0.0);
-        let mut hi = Vec::with_capacity(n);
-        let mut counts = if nan > 0 { Vec::with_capacity(n + 1) } else { Vec::new() };
+        let mut hi = buffer::<f64>(n);
+        let mut counts = buffer::<u32>(if nan > 0 { n + 1 } else { 0 });
         let mut bad = 0u32;
-        if nan > 0 {
-            counts.push(0);
-        }
         let mut last = first;
-        for &v in x {
+        for (k, &v) in x.iter().enumerate() {
             if v.is_nan() {
                 bad += 1;
-                hi.push(last);
+                hi[k] = last;
             } else {
                 last = v;
-                hi.push(v);
+                hi[k] = v;
             }
             if nan > 0 {
-                counts.push(bad);
+                counts[k + 1] = bad;
             }
         }
         let gaps = if nan > 0 { Gaps::Point(counts) } else { Gaps::None };
-        let mut lo = vec![0.0; n];
+        let mut lo = buffer::<f64>(n);
         split_on_grid(&mut hi, &mut lo);
         Series {
             hi,
@@ -479,19 +483,17 @@ impl Series {
     /// Prefix sums of the angle points, `P[k] = x_0 + ... + x_{k-1}` (N+1 values), in
     /// double-double. The sum over `m` consecutive points is then `P[j+m] - P[j]`, which turns the
     /// modified variance's inner sum into a third difference of `P`.
-    pub fn prefix(&self) -> (Vec<f64>, Vec<f64>) {
+    pub fn prefix(&self) -> (Buf<f64>, Buf<f64>) {
         let n = self.len();
-        let mut ph = Vec::with_capacity(n + 1);
-        let mut pl = Vec::with_capacity(n + 1);
-        ph.push(0.0);
-        pl.push(0.0);
+        let mut ph = buffer::<f64>(n + 1);
+        let mut pl = buffer::<f64>(n + 1);
         let (mut acc_hi, mut acc_lo) = (0.0f64, 0.0f64);
         for p in 0..n {
             let (s, e) = two_sum(acc_hi, self.hi[p]);
             acc_hi = s;
             acc_lo += e + self.lo[p];
-            ph.push(acc_hi);
-            pl.push(acc_lo);
+            ph[p + 1] = acc_hi;
+            pl[p + 1] = acc_lo;
         }
         split_on_grid(&mut ph, &mut pl);
         (ph, pl)
@@ -512,7 +514,7 @@ mod tests {
         // the high parts lie on one grid (that of the exact largest magnitude, or one coarser)
         // and are small enough in grid steps for exact signed combinations
         let k = grid_exponent(hi.iter().fold(0.0f64, |a, v| a.max(v.abs()))).unwrap();
-        for &h in &hi {
+        for &h in hi.iter() {
             let steps = h / 2f64.powi(k);
             assert_eq!(steps, steps.round(), "{h} is off the grid 2^{k}");
             assert!(steps.abs() <= 2f64.powi(49));

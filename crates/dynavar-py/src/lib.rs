@@ -189,6 +189,18 @@ fn set_memory_limit(bytes: u64) {
     dynavar_core::alloc::set_max_bytes(bytes);
 }
 
+/// set_spill_bytes(bytes): arrays of the record's length from this size on live in a mapped file
+#[pyfunction]
+fn set_spill_bytes(bytes: u64) {
+    dynavar_core::buf::set_spill_bytes(bytes);
+}
+
+/// spill_bytes() -> bytes
+#[pyfunction]
+fn spill_bytes() -> u64 {
+    dynavar_core::buf::spill_bytes()
+}
+
 /// memory_limit() -> bytes
 #[pyfunction]
 fn memory_limit() -> u64 {
@@ -341,6 +353,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStaticStream>()?;
     m.add_function(wrap_pyfunction!(set_memory_limit, m)?)?;
     m.add_function(wrap_pyfunction!(memory_limit, m)?)?;
+    m.add_function(wrap_pyfunction!(set_spill_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(spill_bytes, m)?)?;
     m.add("TooLargeError", py.get_type::<TooLargeError>())?;
     m.add("DynavarError", py.get_type::<DynavarError>())?;
     m.add("InvalidArgumentError", py.get_type::<InvalidArgumentError>())?;
