@@ -12,7 +12,7 @@ fn main() {
     let series = Series::new(&y, 1.0, DataType::Rate).unwrap();
     println!("prepare {:?}", t.elapsed());
     let t = Instant::now();
-    let prep = Prepared::new(&series, true);
+    let prep = Prepared::new(&series, true).unwrap();
     println!("prefix {:?}", t.elapsed());
     for est in [Estimator::Oadev, Estimator::Mdev, Estimator::Totdev] {
         let ms = TauSpec::Octave.factors(1.0, est.max_m(series.len()));

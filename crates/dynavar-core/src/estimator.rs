@@ -178,8 +178,8 @@ pub struct Prepared<'a> {
 }
 
 impl<'a> Prepared<'a> {
-    pub fn new(series: &'a Series, with_prefix: bool) -> Self {
-        Prepared { series, prefix: if with_prefix { Some(series.prefix()) } else { None } }
+    pub fn new(series: &'a Series, with_prefix: bool) -> crate::Result<Self> {
+        Ok(Prepared { series, prefix: if with_prefix { Some(series.prefix()?) } else { None } })
     }
 
     pub fn points(&self) -> Points<'_> {

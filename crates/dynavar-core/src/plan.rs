@@ -132,7 +132,7 @@ pub fn compute_data(data: &[f64], rate: f64, dt: DataType, est: Estimator, spec:
     let scan = crate::series::scan_mean(data)?;
     let (x, e) = crate::series::normalised(data, scan);
     let scan = if e == 0 { scan } else { crate::series::scan_mean(&x)? };
-    let series = Series::from_scan(&x, tau0, dt, scan);
+    let series = Series::from_scan(&x, tau0, dt, scan)?;
     Ok(compute_ctl(&series, est, spec, ctl)?.rescaled(e))
 }
 
@@ -153,7 +153,7 @@ pub fn compute_ctl(series: &Series, est: Estimator, spec: &TauSpec, ctl: &Contro
         });
     }
     let ms = spec.factors(series.tau0, max_m);
-    let prep = Prepared::new(series, est.needs_prefix());
+    let prep = Prepared::new(series, est.needs_prefix())?;
     evaluate_ctl(&prep, est, &ms, ctl)
 }
 
@@ -263,7 +263,7 @@ mod tests {
             let y = lcg_normal(n, n as u64);
             let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
             let x = pts(&s);
-            let prep = Prepared::new(&s, true);
+            let prep = Prepared::new(&s, true).unwrap();
             for &m in &[1usize, 2, 3, 7, 33, 100, 400] {
                 let got = prep.sum(Estimator::Mdev, m);
                 let (want, wn) = if 3 * m <= x.len() { naive_mod(&x, m) } else { (0.0, 0) };
@@ -321,7 +321,7 @@ mod tests {
                 sum += (b - a) * (b - a);
                 cnt += 1;
             }
-            let got = Prepared::new(&s, false).sum(Estimator::Oadev, m);
+            let got = Prepared::new(&s, false).unwrap().sum(Estimator::Oadev, m);
             assert_eq!(got.n, cnt);
             assert!((got.sum - sum).abs() < 1e-10 * sum);
         }

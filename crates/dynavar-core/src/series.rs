@@ -95,13 +95,10 @@ impl Gaps {
 
 /// A zeroed array of the record's length: in a mapped file from the spill size on
 /// ([`crate::buf`]); should the file not be made (no space, no temporary directory), on the
-/// heap; should that fail too, a panic naming the size (the binding turns it into an error).
-fn buffer<T: crate::alloc::Zeroable>(n: usize) -> Buf<T> {
+/// heap; should that fail too, the file's `TooLarge` error.
+fn buffer<T: crate::alloc::Zeroable>(n: usize) -> Result<Buf<T>> {
     let what = || format!("an array of {n} points of the record's angle series");
-    Buf::zeroed(n, &what).unwrap_or_else(|first| match crate::alloc::zeroed(n, &what) {
-        Ok(v) => Buf::from_vec(v),
-        Err(e) => panic!("{e} (and {first})"),
-    })
+    Buf::zeroed(n, &what).or_else(|first| crate::alloc::zeroed(n, &what).map(Buf::from_vec).map_err(|_| first))
 }
 
 /// The prepared angle series.
@@ -342,7 +339,7 @@ pub(crate) fn chunk_run(start: Dd, ys: &[f64], mean: f64, mut put: impl FnMut(us
 /// then each chunk runs again from its offset, and every point is written once, already split.
 /// The grid comes from an upper bound of the magnitudes (offset plus the chunk's largest running
 /// value), at most one bit coarser than the exact maximum would give.
-fn angle_parallel(y: &[f64], mean: f64) -> (Buf<f64>, Buf<f64>) {
+fn angle_parallel(y: &[f64], mean: f64) -> Result<(Buf<f64>, Buf<f64>)> {
     use rayon::prelude::*;
     let m = y.len();
     let scan: Vec<(Dd, f64)> = y
@@ -360,8 +357,8 @@ fn angle_parallel(y: &[f64], mean: f64) -> (Buf<f64>, Buf<f64>) {
         bound = bound.max(run.hi.abs() + run.lo.abs() + big);
         run.add_dd(t);
     }
-    let mut hi = buffer::<f64>(m + 1);
-    let mut lo = buffer::<f64>(m + 1);
+    let mut hi = buffer::<f64>(m + 1)?;
+    let mut lo = buffer::<f64>(m + 1)?;
     let (scale, step) = match grid_exponent(bound * (1.0 + 1e-12)) {
         Some(k) => (2f64.powi(-k), 2f64.powi(k)),
         None => (0.0, 0.0),
@@ -376,7 +373,7 @@ fn angle_parallel(y: &[f64], mean: f64) -> (Buf<f64>, Buf<f64>) {
             l[k] = gl;
         });
     });
-    (hi, lo)
+    Ok((hi, lo))
 }
 
 impl Series {
@@ -384,27 +381,27 @@ impl Series {
     pub fn new(data: &[f64], rate: f64, data_type: DataType) -> Result<Self> {
         let tau0 = check_rate(rate)?;
         let found = scan_mean(data)?;
-        Ok(Self::from_scan(data, tau0, data_type, found))
+        Self::from_scan(data, tau0, data_type, found)
     }
 
     /// [`Series::new`] for data already checked by [`scan_mean`] (`found`), at `tau0` seconds.
-    pub fn from_scan(data: &[f64], tau0: f64, data_type: DataType, found: Scan) -> Self {
+    pub fn from_scan(data: &[f64], tau0: f64, data_type: DataType, found: Scan) -> Result<Self> {
         match data_type {
             DataType::Rate => Self::from_rate(data, tau0, found),
             DataType::Angle => Self::from_angle(data, tau0, found.nan),
         }
     }
 
-    fn from_rate(y: &[f64], tau0: f64, found: Scan) -> Self {
+    fn from_rate(y: &[f64], tau0: f64, found: Scan) -> Result<Self> {
         let m = y.len();
         let Scan { nan, mean, .. } = found;
         if nan == 0 && m > PREFIX_CHUNK {
-            let (hi, lo) = angle_parallel(y, mean);
-            return Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean };
+            let (hi, lo) = angle_parallel(y, mean)?;
+            return Ok(Series { hi, lo, gaps: Gaps::None, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean });
         }
-        let mut hi = buffer::<f64>(m + 1);
-        let mut lo = buffer::<f64>(m + 1);
-        let mut counts = buffer::<u32>(if nan > 0 { m + 1 } else { 0 });
+        let mut hi = buffer::<f64>(m + 1)?;
+        let mut lo = buffer::<f64>(m + 1)?;
+        let mut counts = buffer::<u32>(if nan > 0 { m + 1 } else { 0 })?;
         let mut bad = 0u32;
         // hi carries the rounded running sum, lo the exact rounding errors (not renormalised: the
         // dependency chain is one addition per sample)
@@ -426,14 +423,14 @@ impl Series {
         }
         split_on_grid(&mut hi, &mut lo);
         let gaps = if nan > 0 { Gaps::Rate(counts) } else { Gaps::None };
-        Series { hi, lo, gaps, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean }
+        Ok(Series { hi, lo, gaps, tau0, data_type: DataType::Rate, n_input: m, unit2: 1.0, offset: mean })
     }
 
-    fn from_angle(x: &[f64], tau0: f64, nan: usize) -> Self {
+    fn from_angle(x: &[f64], tau0: f64, nan: usize) -> Result<Self> {
         let n = x.len();
         let first = x.iter().copied().find(|v| !v.is_nan()).unwrap_or(0.0);
-        let mut hi = buffer::<f64>(n);
-        let mut counts = buffer::<u32>(if nan > 0 { n + 1 } else { 0 });
+        let mut hi = buffer::<f64>(n)?;
+        let mut counts = buffer::<u32>(if nan > 0 { n + 1 } else { 0 })?;
         let mut bad = 0u32;
         let mut last = first;
         for (k, &v) in x.iter().enumerate() {
@@ -449,9 +446,9 @@ impl Series {
             }
         }
         let gaps = if nan > 0 { Gaps::Point(counts) } else { Gaps::None };
-        let mut lo = buffer::<f64>(n);
+        let mut lo = buffer::<f64>(n)?;
         split_on_grid(&mut hi, &mut lo);
-        Series {
+        Ok(Series {
             hi,
             lo,
             gaps,
@@ -460,7 +457,7 @@ impl Series {
             n_input: n,
             unit2: 1.0 / (tau0 * tau0),
             offset: 0.0,
-        }
+        })
     }
 
     /// Number of angle points N.
@@ -483,10 +480,10 @@ impl Series {
     /// Prefix sums of the angle points, `P[k] = x_0 + ... + x_{k-1}` (N+1 values), in
     /// double-double. The sum over `m` consecutive points is then `P[j+m] - P[j]`, which turns the
     /// modified variance's inner sum into a third difference of `P`.
-    pub fn prefix(&self) -> (Buf<f64>, Buf<f64>) {
+    pub fn prefix(&self) -> Result<(Buf<f64>, Buf<f64>)> {
         let n = self.len();
-        let mut ph = buffer::<f64>(n + 1);
-        let mut pl = buffer::<f64>(n + 1);
+        let mut ph = buffer::<f64>(n + 1)?;
+        let mut pl = buffer::<f64>(n + 1)?;
         let (mut acc_hi, mut acc_lo) = (0.0f64, 0.0f64);
         for p in 0..n {
             let (s, e) = two_sum(acc_hi, self.hi[p]);
@@ -496,7 +493,7 @@ impl Series {
             pl[p + 1] = acc_lo;
         }
         split_on_grid(&mut ph, &mut pl);
-        (ph, pl)
+        Ok((ph, pl))
     }
 }
 
@@ -510,7 +507,7 @@ mod tests {
         let mut y = crate::testutil::biased_drifting(n, 21, 1e4, 1e-3);
         y[PREFIX_CHUNK + 7] = 1e9;
         let mean = finite_mean(&y);
-        let (hi, lo) = angle_parallel(&y, mean);
+        let (hi, lo) = angle_parallel(&y, mean).unwrap();
         // the high parts lie on one grid (that of the exact largest magnitude, or one coarser)
         // and are small enough in grid steps for exact signed combinations
         let k = grid_exponent(hi.iter().fold(0.0f64, |a, v| a.max(v.abs()))).unwrap();

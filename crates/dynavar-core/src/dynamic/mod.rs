@@ -211,7 +211,7 @@ fn evaluate_scanned(data: &[f64], tau0: f64, scan: crate::series::Scan, dt: Data
     }
     // the surface is sized before the series is made
     check_surface(windows.len(), ms.len())?;
-    let series = Series::from_scan(data, tau0, dt, scan);
+    let series = Series::from_scan(data, tau0, dt, scan)?;
     let raw = (dt == DataType::Rate).then_some(data);
     evaluate_with(&series, raw, est, ms, windows, ctl)
 }
@@ -231,7 +231,7 @@ pub fn evaluate_with(series: &Series, raw: Option<&[f64]>, est: Estimator, ms: &
         }
     }
     check_windows(windows, series.n_input)?;
-    let prep = Prepared::new(series, est.needs_prefix());
+    let prep = Prepared::new(series, est.needs_prefix())?;
     let (t, e) = (ms.len(), windows.len());
     // zeroed allocations (pages first touched by the parallel writes); every entry of devs is
     // written below
@@ -314,7 +314,7 @@ pub fn evaluate_direct(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms
         .par_iter()
         .map(|w| {
             let s = Series::new(&data[w.start..w.start + w.len], rate, dt)?;
-            let prep = Prepared::new(&s, est.needs_prefix());
+            let prep = Prepared::new(&s, est.needs_prefix())?;
             let max_m = est.max_m(s.len());
             let ok: Vec<usize> = ms.iter().copied().filter(|&m| m <= max_m).collect();
             let out = evaluate_static(&prep, est, &ok);

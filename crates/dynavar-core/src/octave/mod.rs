@@ -310,7 +310,7 @@ mod tests {
                 y[n / 3] = 1e8; // an outlier: block sums keep it local
             }
             let s = Series::new(&y, 1.0, DataType::Rate).unwrap();
-            let prep = Prepared::new(&s, true);
+            let prep = Prepared::new(&s, true).unwrap();
             let mean = finite_mean(&y);
             for est in [Estimator::Oadev, Estimator::Ohdev, Estimator::Mdev] {
                 let max = est.max_m(s.len());

@@ -20,12 +20,17 @@
 use crate::control::Control;
 use crate::dynamic::{evaluate_data, DynamicOutput};
 use crate::error::{CoreError, Result};
-use crate::moments::{kurtosis, SlidingMoments};
+use crate::moments::SlidingMoments;
 use crate::series::DataType;
 use crate::{Estimator, TauSpec};
-use rayon::prelude::*;
 
 pub use crate::dynamic::Window;
+
+mod kurtosis;
+mod pieces;
+
+pub use kurtosis::{auto_threshold, gaussian_kurtosis, kurtosis_input, window_kurtosis, KurtosisInput, KURTOSIS_RUN};
+pub use pieces::{evaluate_pieces, PIECE};
 
 /// The parameters a schedule was made with (defaults resolved).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -214,51 +219,6 @@ impl Schedule {
     }
 }
 
-/// Window starts per piece of [`Schedule::evaluate`] on long records.
-pub const PIECE: usize = 1 << 23;
-
-/// [`evaluate_data`] over runs of windows whose starts lie within `piece` samples, each run on
-/// the span of the record its windows cover; the rows put back in the windows' order.
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate_pieces(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], piece: usize, ctl: &Control) -> Result<DynamicOutput> {
-    let t = ms.len();
-    let cells = windows.len().checked_mul(t).ok_or_else(|| CoreError::invalid("windows", windows.len(), "times the taus overflow"))?;
-    let what = || format!("a surface of {} epochs x {t} taus (deviations and counts)", windows.len());
-    let mut devs: Vec<f64> = crate::alloc::zeroed(cells, &what)?;
-    let mut ns: Vec<u64> = crate::alloc::zeroed(cells, &what)?;
-    let mut order: Vec<usize> = (0..windows.len()).collect();
-    order.sort_by_key(|&e| windows[e].start);
-    let mut taus = Vec::new();
-    let mut a = 0;
-    while a < order.len() {
-        let lo = windows[order[a]].start;
-        let mut b = a;
-        while b < order.len() && windows[order[b]].start < lo + piece.max(1) {
-            b += 1;
-        }
-        let run = &order[a..b];
-        let hi = run.iter().map(|&e| windows[e].start + windows[e].len).max().unwrap_or(lo);
-        let local: Vec<Window> = run.iter().map(|&e| Window { start: windows[e].start - lo, len: windows[e].len }).collect();
-        let out = match evaluate_data(&data[lo..hi], rate, dt, est, ms, &local, ctl) {
-            Err(CoreError::NoFiniteData { .. }) => DynamicOutput { m: ms.to_vec(), taus: vec![], devs: vec![f64::NAN; run.len() * t], ns: vec![0; run.len() * t] },
-            other => other?,
-        };
-        if !out.taus.is_empty() {
-            taus = out.taus;
-        }
-        for (k, &e) in run.iter().enumerate() {
-            devs[e * t..(e + 1) * t].copy_from_slice(&out.devs[k * t..(k + 1) * t]);
-            ns[e * t..(e + 1) * t].copy_from_slice(&out.ns[k * t..(k + 1) * t]);
-        }
-        a = b;
-    }
-    if taus.is_empty() {
-        let tau0 = crate::series::check_rate(rate)?;
-        taus = ms.iter().map(|&m| m as f64 * tau0).collect();
-    }
-    Ok(DynamicOutput { m: ms.to_vec(), taus, devs, ns })
-}
-
 /// The averaging factors of a dynamic estimator whose longest window holds `wmax` input
 /// samples: `taus` (default octave up to `wmax / 4`, Stable32's rule for the dynamic plot)
 /// within what `est` allows in that window. Refused when none remains.
@@ -320,32 +280,6 @@ pub fn fixed_windows(n: usize, window: usize, hop: usize) -> Result<Vec<Window>>
     let mut windows = crate::alloc::with_capacity(count, &|| format!("{count} windows of {window} samples every {hop} (hop={hop})"))?;
     windows.extend((0..count).map(|e| Window { start: e * hop, len: window }));
     Ok(windows)
-}
-
-/// Windows per run of [`window_kurtosis`]: each run starts from fresh sums (a stream restarts
-/// its sums at the same epochs to give the same numbers).
-pub const KURTOSIS_RUN: usize = 4096;
-
-/// The kurtosis `m4/m2^2` of the rate samples of each window (`rates` and `lag` as in
-/// [`kurtosis_input`]), by sliding sums over runs of [`KURTOSIS_RUN`] windows, the runs in
-/// parallel. Each window must lie inside the record and hold at least two rate samples.
-pub fn window_kurtosis(rates: &[f64], lag: usize, windows: &[Window]) -> Result<Vec<f64>> {
-    let n = rates.len() + lag;
-    if let Some(w) = windows.iter().find(|w| w.len < lag + 2 || w.start + w.len > n) {
-        return Err(CoreError::invalid("window", format!("{}..{}", w.start, w.start + w.len), format!("must lie inside the record ({n} samples) and hold at least {} samples", lag + 2)));
-    }
-    Ok(windows
-        .par_chunks(KURTOSIS_RUN)
-        .flat_map_iter(|run| {
-            let mut mom = SlidingMoments::new(rates);
-            run.iter()
-                .map(|&w| {
-                    let (a, b) = rate_span(w, lag);
-                    mom.kurtosis(a, b)
-                })
-                .collect::<Vec<f64>>()
-        })
-        .collect())
 }
 
 /// Parameters of the kurtosis-adaptive schedule (window sizes and hop in samples).
@@ -462,34 +396,6 @@ pub fn adaptive(rates: &[f64], lag: usize, p: &Adaptive) -> Result<Schedule> {
     Ok(Schedule { n, windows, kurtosis: Some(kurt), params: Params::Adaptive(*p) })
 }
 
-/// Gaussian theory of the kurtosis of n samples: mean `3(n-1)/(n+1)` and standard deviation
-/// `sqrt(24 n (n-2)(n-3) / ((n+1)^2 (n+3)(n+5)))`.
-pub fn gaussian_kurtosis(n: usize) -> (f64, f64) {
-    let n = n as f64;
-    let mean = 3.0 * (n - 1.0) / (n + 1.0);
-    let var = 24.0 * n * (n - 2.0) * (n - 3.0) / ((n + 1.0).powi(2) * (n + 3.0) * (n + 5.0));
-    (mean, var.sqrt())
-}
-
-/// The `"auto"` threshold: mean + 2 sd of the kurtosis of non-overlapping `max_window` windows of
-/// the rates in `span` (default: the last third); with fewer than 4 such windows, the Gaussian
-/// theory value for `n = max_window`.
-pub fn auto_threshold(rates: &[f64], max_window: usize, span: Option<(usize, usize)>) -> Result<f64> {
-    let n = rates.len();
-    let (a, b) = span.unwrap_or((n - n / 3, n));
-    if a >= b || b > n {
-        return Err(CoreError::invalid("reference_span", format!("({a}, {b})"), format!("must satisfy 0 <= start < stop <= {n}")));
-    }
-    let ks: Vec<f64> = rates[a..b].chunks_exact(max_window.max(1)).map(kurtosis).filter(|k| k.is_finite()).collect();
-    if ks.len() < 4 {
-        let (m, s) = gaussian_kurtosis(max_window);
-        return Ok(m + 2.0 * s);
-    }
-    let mean = ks.iter().sum::<f64>() / ks.len() as f64;
-    let sd = (ks.iter().map(|k| (k - mean) * (k - mean)).sum::<f64>() / (ks.len() - 1) as f64).sqrt();
-    Ok(mean + 2.0 * sd)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -503,7 +409,7 @@ mod tests {
         let last = s.windows.last().unwrap();
         assert!(last.start + 100 <= 1000 && last.start + 30 + 100 > 1000);
         for (w, k) in s.windows.iter().zip(s.kurtosis.as_ref().unwrap()) {
-            let want = kurtosis(&y[w.start..w.start + w.len]);
+            let want = crate::moments::kurtosis(&y[w.start..w.start + w.len]);
             assert!((k - want).abs() < 1e-10 * want);
         }
         assert!(fixed(&y, 0, 2000, 1).is_err());
@@ -540,31 +446,6 @@ mod tests {
     }
 
     #[test]
-    fn pieces_equal_the_whole_record() {
-        use crate::dynamic::evaluate_data;
-        let mut y = lcg_normal(40_000, 12);
-        y.iter_mut().for_each(|v| *v += 1e3);
-        y[20_000] = f64::NAN;
-        let p = Adaptive { min_window: 500, max_window: 3000, window_step: 80.0, threshold: 3.1, initial_window: 3000, hop: 37 };
-        let s = adaptive(&y, 0, &p).unwrap();
-        let ms = [1usize, 2, 8, 64, 700];
-        for dt in [DataType::Rate, DataType::Angle] {
-            for est in [Estimator::Totdev, Estimator::Mdev, Estimator::Oadev, Estimator::Adev] {
-                let whole = evaluate_data(&y, 2.0, dt, est, &ms, &s.windows, Control::none()).unwrap();
-                // pieces of 1, 999 and 7000 window starts: runs cut at awkward places
-                for piece in [1usize, 999, 7000] {
-                    let parts = evaluate_pieces(&y, 2.0, dt, est, &ms, &s.windows, piece, Control::none()).unwrap();
-                    assert_eq!(parts.ns, whole.ns);
-                    assert_eq!(parts.taus, whole.taus);
-                    for (a, b) in parts.devs.iter().zip(&whole.devs) {
-                        assert!((a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * b.abs(), "{} {dt:?} {piece}: {a} vs {b}", est.name());
-                    }
-                }
-            }
-        }
-    }
-
-    #[test]
     fn auto_threshold_falls_back_to_theory() {
         let y = lcg_normal(1000, 4);
         let (m, s) = gaussian_kurtosis(801);
@@ -575,48 +456,3 @@ mod tests {
     }
 }
 
-/// The samples whose kurtosis drives the window rule: the rates themselves for rate data, the
-/// first differences for angle data (`lag = 1`: a window of L angle points holds L - 1 of them),
-/// scaled by a power of two into the safe range when their magnitude lies outside it (the
-/// kurtosis is blind to the scale; its fourth moments are not: see
-/// [`crate::series::normalised`]). Fails on empty, all-NaN or infinite data.
-pub fn kurtosis_input(data: &[f64], dt: crate::series::DataType) -> Result<(KurtosisInput<'_>, usize)> {
-    use crate::series::{normalised, scan_mean};
-    use std::borrow::Cow;
-    let (x, _) = normalised(data, scan_mean(data)?);
-    Ok(match dt {
-        crate::series::DataType::Rate => (KurtosisInput::Data(x), 0),
-        crate::series::DataType::Angle => {
-            // the differences, in a mapped file when they are large (crate::buf)
-            let n = x.len().saturating_sub(1);
-            let mut d: crate::buf::Buf<f64> = crate::buf::Buf::zeroed(n, &|| format!("the {n} first differences of the angles"))?;
-            for (o, w) in d.iter_mut().zip(x.windows(2)) {
-                *o = w[1] - w[0];
-            }
-            // differences of in-range angles may still be far smaller than the angles
-            if let Ok(sc) = scan_mean(&d) {
-                if let (Cow::Owned(v), _) = normalised(&d, sc) {
-                    d.copy_from_slice(&v);
-                }
-            }
-            (KurtosisInput::Buffer(d), 1)
-        }
-    })
-}
-
-/// The samples of [`kurtosis_input`]: the data themselves (or their scaled copy), or the
-/// first differences of angle data.
-pub enum KurtosisInput<'a> {
-    Data(std::borrow::Cow<'a, [f64]>),
-    Buffer(crate::buf::Buf<f64>),
-}
-
-impl std::ops::Deref for KurtosisInput<'_> {
-    type Target = [f64];
-    fn deref(&self) -> &[f64] {
-        match self {
-            KurtosisInput::Data(c) => c,
-            KurtosisInput::Buffer(b) => b,
-        }
-    }
-}
