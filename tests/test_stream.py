@@ -231,3 +231,14 @@ def test_static_stream_open_grid_and_checkpoint():
         dynavar.StaticStream.restore(bytes(bad))
     with pytest.raises(dynavar.InvalidArgumentError, match="not a dynavar curve stream state"):
         dynavar.StaticStream.restore(dynavar.DavarStream(1.0, window=100)._core.state())
+
+
+def test_a_stream_result_keeps_no_samples_and_says_so():
+    s = dynavar.DavarStream(10.0, window=500, calibration=500)
+    r = s.push(record(3000))
+    assert len(r.epochs) and r.kurtosis.shape == r.epochs.shape
+    with pytest.raises(dynavar.InvalidArgumentError, match="holds no samples"):
+        r.window(0)
+    assert (s.rate, s.data_type, s.estimator, s.samples) == (10.0, "freq", "oadev", 3000)
+    c = dynavar.StaticStream(10.0, "phase", estimator="mdev", max_tau=5.0)
+    assert (c.rate, c.data_type, c.estimator, c.samples) == (10.0, "phase", "mdev", 0)

@@ -52,18 +52,10 @@ def _fit_options(fit):
     return dict(fit)
 
 
-class _Stream:
-    """What the two streams share: the core stream, the noise classes, the results."""
+class _Core:
+    """What every stream reads off its core object: rate, data type, estimator, samples."""
 
-    method = ""
-
-    def __init__(self, core, fit=None, alpha=None, threshold_arg=None):
-        self._core = core
-        self._fit = _fit_options(fit)
-        self._alpha = None if alpha is None else np.asarray(alpha, dtype=np.int64)
-        self._threshold_arg = threshold_arg
-        self._m = core.factors().astype(np.int64)
-        self._taus = self._m / core.rate
+    _core = None
 
     @property
     def rate(self) -> float:
@@ -79,14 +71,28 @@ class _Stream:
         return self._core.estimator
 
     @property
-    def taus(self) -> np.ndarray:
-        """Averaging times of every epoch in seconds, shape (T,)."""
-        return self._taus
-
-    @property
     def samples(self) -> int:
         """Input samples pushed so far."""
         return self._core.samples
+
+
+class _Stream(_Core):
+    """What the two dynamic streams share: the core stream, the noise classes, the results."""
+
+    method = ""
+
+    def __init__(self, core, fit=None, alpha=None, threshold_arg=None):
+        self._core = core
+        self._fit = _fit_options(fit)
+        self._alpha = None if alpha is None else np.asarray(alpha, dtype=np.int64)
+        self._threshold_arg = threshold_arg
+        self._m = core.factors().astype(np.int64)
+        self._taus = self._m / core.rate
+
+    @property
+    def taus(self) -> np.ndarray:
+        """Averaging times of every epoch in seconds, shape (T,)."""
+        return self._taus
 
     @property
     def emitted(self) -> int:
@@ -288,7 +294,7 @@ class KdtvarStream(_Stream):
         super().__init__(core, fit, threshold_arg=threshold)
 
 
-class StaticStream:
+class StaticStream(_Core):
     """The whole-record static curve of a stream, updated as samples arrive.
 
     Every new sample completes one term at each factor m (O(1) per sample and tau). With
@@ -324,23 +330,6 @@ class StaticStream:
                 raise InvalidArgumentError(f"max_tau={max_tau!r} must be a positive number of seconds")
             top = int(min(round(float(max_tau) * r), 2**60)) if np.isfinite(max_tau) else None
         self._core = _core.StaticStream(r, dt, est, top, kind, seconds)
-
-    @property
-    def rate(self) -> float:
-        return self._core.rate
-
-    @property
-    def data_type(self) -> str:
-        return self._core.data_type
-
-    @property
-    def estimator(self) -> str:
-        return self._core.estimator
-
-    @property
-    def samples(self) -> int:
-        """Input samples pushed so far."""
-        return self._core.samples
 
     def push(self, chunk) -> None:
         """Append `chunk` (NaN marks a missing sample; an infinite one is refused and nothing of

@@ -115,7 +115,7 @@ impl PyStream {
 
     #[getter]
     fn data_type(&self) -> &'static str {
-        if self.inner.data_type() == DataType::Angle { "phase" } else { "freq" }
+        dt_name(self.inner.data_type())
     }
 
     #[getter]
@@ -235,7 +235,7 @@ impl PyStaticStream {
 
     #[getter]
     fn data_type(&self) -> &'static str {
-        if self.inner.data_type() == DataType::Angle { "phase" } else { "freq" }
+        dt_name(self.inner.data_type())
     }
 
     #[getter]
@@ -244,3 +244,7 @@ impl PyStaticStream {
     }
 }
 
+/// The package's name of a data type.
+fn dt_name(dt: DataType) -> &'static str {
+    if dt == DataType::Angle { "phase" } else { "freq" }
+}
