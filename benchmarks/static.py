@@ -16,6 +16,7 @@ figure to quote.
     python benchmarks/static.py            # N = 1e5, 1e6, 1e7
     python benchmarks/static.py --sizes 100000 1000000 --repeat 3
     python benchmarks/static.py --sizes 10000000 --rounds 5
+    python benchmarks/static.py --sizes 20000 --estimators mtie tierms pdev --repeat 1
 """
 
 from __future__ import annotations

@@ -25,6 +25,7 @@ from .errors import (
 )
 from ._memory import memory_limit, set_memory_limit, set_spill_size, spill_size
 from .static import StaticResult, adev, from_allantools, hdev, mdev, oadev, ohdev, tdev, totdev
+from .timing import mtie, pdev, tierms
 
 __all__ = [
     "__version__",
@@ -35,6 +36,9 @@ __all__ = [
     "hdev",
     "ohdev",
     "totdev",
+    "mtie",
+    "tierms",
+    "pdev",
     "StaticResult",
     "from_allantools",
     "davar",

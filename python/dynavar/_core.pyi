@@ -45,6 +45,12 @@ def set_spill_bytes(bytes: int) -> None:
     """Arrays of the record's length from this size on live in a mapped temporary file."""
 
 def spill_bytes() -> int: ...
+def tau_factors(rate: float, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None) -> U64:
+    """The factors a tau grid names up to max_m."""
+
+def timing_dev(statistic: str, data: F64, rate: float, data_type: str, ms: list[int]) -> tuple[F64, U64]:
+    """(values, counts) of "mtie", "tierms" or "pdev" at the factors ms."""
+
 def noise_id(data: F64, rate: float, data_type: str, ms: list[int], dmax: int) -> tuple[I64, F64, list[str]]:
     """(alpha, alpha_est, method) at each factor of ms."""
 

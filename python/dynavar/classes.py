@@ -88,6 +88,18 @@ def _basic_sum(J: float, M: float, S: float, F: float, alpha: int, d: int) -> fl
 
 
 @lru_cache(maxsize=4096)
+def family(estimator: str) -> tuple:
+    """(difference order, unmodified, overlapping, noise-id order) of an estimator of the core's
+    table; the others (MTIE, TIE rms, PDEV) have no published EDF or noise identification here."""
+    try:
+        return _FAMILY[estimator]
+    except KeyError:
+        raise InvalidArgumentError(
+            f"{estimator!r} has no published EDF or noise identification: confidence intervals and the IEEE-952 fit "
+            f"apply to {', '.join(_FAMILY)}"
+        ) from None
+
+
 def edf_greenhall(alpha: int, d: int, m: int, N: int, overlapping: bool, modified: bool) -> float:
     """Equivalent degrees of freedom of a d-th difference variance (Greenhall & Riley 2003).
 
@@ -180,7 +192,7 @@ def check_alpha(alpha, n: int, estimator: str) -> np.ndarray:
     """Noise classes as an int64 array of n entries (one value is broadcast), each a class the
     estimator's EDF is defined for: -2..2 for the Allan family, -4..2 for the Hadamard family
     (Greenhall and Riley 2003 need ``alpha + 2d > 1``)."""
-    lo = -4 if _FAMILY[estimator][0] == 3 else -2
+    lo = -4 if family(estimator)[0] == 3 else -2
     try:
         a = np.asarray(alpha)
     except Exception:  # noqa: BLE001 - anything that is not array-like
@@ -215,7 +227,7 @@ def alpha_from_slopes(taus, devs, estimator: str) -> np.ndarray:
     alpha = np.round(1.0 - mu if estimator == "tdev" else -mu - 1.0)
     if estimator not in ("mdev", "tdev"):
         alpha = np.where(alpha >= 1, 2, alpha)  # the PM slope: white PM
-    lo = -4 if _FAMILY[estimator][0] == 3 else -2
+    lo = -4 if family(estimator)[0] == 3 else -2
     return np.clip(alpha, lo, 2).astype(np.int64)
 
 
@@ -223,7 +235,7 @@ def noise_classes(data, rate: float, data_type: str, ms, estimator: str) -> np.n
     """Integer noise class alpha of the record `data` at each averaging factor of `ms` (lag-1
     autocorrelation where 30 or more averaged points remain, the B1 ratio below; the core's
     ``noise_id``), with the difference order the estimator's family allows."""
-    alpha, _, _ = _core.noise_id(data, rate, data_type, [int(m) for m in ms], _FAMILY[estimator][3])
+    alpha, _, _ = _core.noise_id(data, rate, data_type, [int(m) for m in ms], family(estimator)[3])
     return alpha.astype(np.int64)
 
 
@@ -239,7 +251,7 @@ def identify_noise(res) -> np.ndarray:
 def edf(res, alpha) -> np.ndarray:
     """EDF of each value of a static result for the given noise classes (array or scalar)."""
     alpha = np.broadcast_to(np.asarray(alpha, dtype=np.int64), res.m.shape)
-    d, unmod, overl, _ = _FAMILY[res.estimator]
+    d, unmod, overl, _ = family(res.estimator)
     N = res.n_phase
     out = np.empty(res.m.shape)
     for i, (m, a) in enumerate(zip(res.m, alpha)):
@@ -340,7 +352,7 @@ def dynamic_edf(r, alpha=None) -> np.ndarray:
     K-DTVAR surface with thousands of distinct lengths costs a few hundred EDF evaluations.
     """
     alpha_t = r.alpha if alpha is None else check_alpha(alpha, len(r.m), r.estimator)
-    d, unmod, overl, _ = _FAMILY[r.estimator]
+    d, unmod, overl, _ = family(r.estimator)
     points = r.length + (1 if r.data_type == "freq" else 0)
     out = np.full(r.devs.shape, np.nan)
     cache: dict = {}

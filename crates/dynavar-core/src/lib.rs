@@ -67,6 +67,7 @@ pub mod series;
 pub mod simulate;
 pub mod stream;
 pub mod taus;
+pub mod timing;
 mod testutil;
 
 pub use control::Control;

@@ -189,6 +189,23 @@ fn set_memory_limit(bytes: u64) {
     dynavar_core::alloc::set_max_bytes(bytes);
 }
 
+/// tau_factors(rate, max_m, taus_kind=None, taus_seconds=None) -> m: the factors a tau grid names
+#[pyfunction]
+#[pyo3(signature = (rate, max_m, taus_kind=None, taus_seconds=None))]
+fn tau_factors<'py>(py: Python<'py>, rate: f64, max_m: usize, taus_kind: Option<&str>, taus_seconds: Option<Vec<f64>>) -> PyResult<U64Array<'py>> {
+    let ms = run(py, || Ok(tau_spec(taus_kind, taus_seconds)?.factors(dynavar_core::series::check_rate(rate)?, max_m)))?;
+    Ok(ms.into_iter().map(|m| m as u64).collect::<Vec<_>>().into_pyarray(py))
+}
+
+/// timing_dev(statistic, data, rate, data_type, ms) -> (devs, ns): "mtie", "tierms" or "pdev"
+/// at the factors ms
+#[pyfunction]
+fn timing_dev<'py>(py: Python<'py>, statistic: &str, data: PyReadonlyArray1<'py, f64>, rate: f64, data_type: &str, ms: Vec<usize>) -> PyResult<(F64Array<'py>, U64Array<'py>)> {
+    let x = data.as_slice()?;
+    let (d, n) = run(py, || dynavar_core::timing::evaluate(statistic, x, rate, DataType::parse(data_type)?, &ms))?;
+    Ok((d.into_pyarray(py), n.into_pyarray(py)))
+}
+
 /// set_spill_bytes(bytes): arrays of the record's length from this size on live in a mapped file
 #[pyfunction]
 fn set_spill_bytes(bytes: u64) {
@@ -354,6 +371,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_memory_limit, m)?)?;
     m.add_function(wrap_pyfunction!(memory_limit, m)?)?;
     m.add_function(wrap_pyfunction!(set_spill_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(timing_dev, m)?)?;
+    m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(spill_bytes, m)?)?;
     m.add("TooLargeError", py.get_type::<TooLargeError>())?;
     m.add("DynavarError", py.get_type::<DynavarError>())?;

@@ -1,0 +1,276 @@
+//! Time-interval-error statistics and the parabolic deviation (docs/algorithms.md section 2).
+//!
+//! On phase (angle) points `x_0 .. x_{N-1}` (for rate data `x_p = tau0 sum_{j<p} y_j`, N = M + 1):
+//!
+//! * **MTIE** (ITU-T G.810; allantools' `mtie`): at factor m, the largest peak-to-peak phase
+//!   excursion over any window of m + 1 consecutive points, `max_i (max - min) x_{i..=i+m}`,
+//!   over the N - m windows; by sliding maxima and minima (monotonic queues), O(N) per factor.
+//! * **TIE rms** (allantools' `tierms`): `sqrt(mean_i (x_{i+m} - x_i)^2)` over the N - m pairs.
+//! * **PDEV** (Vernotte et al. 2015, 2020; allantools' `pdev`): for m > 1,
+//!   `PVAR = 72 / (M m^4 (m tau0)^2) sum_{i<M} [sum_{k<m} ((m-1)/2 - k)(x_{i+k} - x_{i+k+m})]^2`
+//!   with M = N - 2m; for m = 1 it is the overlapping Allan deviation. The inner sum runs along i
+//!   by the recurrences `S(i+1) = S(i) - d_i + d_{i+m}` and
+//!   `T(i+1) = T(i) - c d_i + (c - m) d_{i+m} + S(i+1)` (`d_j = x_j - x_{j+m}`, `c = (m-1)/2`),
+//!   in double-double: O(N) per factor instead of O(N m).
+//!
+//! The points are double-double running sums (no offset removed: MTIE and TIE see a frequency
+//! offset, PDEV does not), so a bias in the data leaves the differences exact. A term or window
+//! that touches a missing sample is left out.
+
+use crate::dd::Dd;
+use crate::error::{CoreError, Result};
+use crate::series::DataType;
+
+/// Phase points with the missing samples: `x` in the data's phase unit (rate x seconds for rate
+/// data), `gap[p]` = missing samples before point p (rate: the rates y_0..y_{p-1}; angle: the
+/// points x_0..x_{p-1}), N + 1 counts.
+pub struct Phase {
+    pub x: Vec<Dd>,
+    pub gap: Vec<u32>,
+    pub data_type: DataType,
+}
+
+impl Phase {
+    pub fn new(data: &[f64], rate: f64, dt: DataType) -> Result<Self> {
+        let tau0 = crate::series::check_rate(rate)?;
+        crate::series::scan_mean(data)?; // refuses inf, empty and all-NaN data
+        let n = data.len() + usize::from(dt == DataType::Rate);
+        let what = || format!("the {n} phase points");
+        let mut x: Vec<Dd> = crate::alloc::with_capacity(n, &what)?;
+        let mut gap: Vec<u32> = crate::alloc::with_capacity(n + 1, &what)?;
+        let mut missing = 0u32;
+        gap.push(0);
+        match dt {
+            DataType::Rate => {
+                let mut acc = Dd::ZERO;
+                x.push(acc);
+                for &v in data {
+                    if v.is_nan() {
+                        missing += 1;
+                    } else {
+                        acc.add(v * tau0); // rounding of the product: 1 ulp of each sample
+                    }
+                    x.push(acc);
+                    gap.push(missing);
+                }
+            }
+            DataType::Angle => {
+                let mut last = data.iter().copied().find(|v| !v.is_nan()).unwrap_or(0.0);
+                for &v in data {
+                    if v.is_nan() {
+                        missing += 1;
+                    } else {
+                        last = v;
+                    }
+                    x.push(Dd { hi: last, lo: 0.0 });
+                    gap.push(missing);
+                }
+            }
+        }
+        Ok(Phase { x, gap, data_type: dt })
+    }
+
+    /// Whether the span of points `a..=b` touches no missing sample.
+    fn ok(&self, a: usize, b: usize) -> bool {
+        match self.data_type {
+            DataType::Rate => self.gap[b] == self.gap[a],
+            DataType::Angle => self.gap[b + 1] == self.gap[a],
+        }
+    }
+
+    /// Whether points a and b are both present.
+    fn both(&self, a: usize, b: usize) -> bool {
+        match self.data_type {
+            DataType::Rate => self.gap[b.max(a)] == self.gap[a.min(b)],
+            DataType::Angle => self.gap[a + 1] == self.gap[a] && self.gap[b + 1] == self.gap[b],
+        }
+    }
+}
+
+fn less(a: Dd, b: Dd) -> bool {
+    a.hi < b.hi || (a.hi == b.hi && a.lo < b.lo)
+}
+
+/// MTIE at factor m: (value, windows counted).
+pub fn mtie(p: &Phase, m: usize) -> (f64, u64) {
+    let x = &p.x;
+    let n = x.len();
+    if m == 0 || m >= n {
+        return (f64::NAN, 0);
+    }
+    let w = m + 1;
+    let (mut hi, mut lo) = (std::collections::VecDeque::new(), std::collections::VecDeque::new());
+    let (mut best, mut count) = (f64::NEG_INFINITY, 0u64);
+    for j in 0..n {
+        while hi.back().is_some_and(|&k: &usize| !less(x[j], x[k])) {
+            hi.pop_back();
+        }
+        hi.push_back(j);
+        while lo.back().is_some_and(|&k: &usize| !less(x[k], x[j])) {
+            lo.pop_back();
+        }
+        lo.push_back(j);
+        if j + 1 < w {
+            continue;
+        }
+        let i = j + 1 - w;
+        while hi.front().is_some_and(|&k| k < i) {
+            hi.pop_front();
+        }
+        while lo.front().is_some_and(|&k| k < i) {
+            lo.pop_front();
+        }
+        if p.ok(i, j) {
+            let d = x[hi[0]].sub(x[lo[0]]).value();
+            best = best.max(d);
+            count += 1;
+        }
+    }
+    if count == 0 {
+        (f64::NAN, 0)
+    } else {
+        (best, count)
+    }
+}
+
+/// TIE rms at factor m: (value, pairs counted).
+pub fn tie_rms(p: &Phase, m: usize) -> (f64, u64) {
+    let x = &p.x;
+    if m == 0 || m >= x.len() {
+        return (f64::NAN, 0);
+    }
+    let mut s = Dd::ZERO;
+    let mut count = 0u64;
+    for i in 0..x.len() - m {
+        if p.both(i, i + m) {
+            let d = x[i + m].sub(x[i]).value();
+            s.add(d * d);
+            count += 1;
+        }
+    }
+    if count == 0 {
+        (f64::NAN, 0)
+    } else {
+        ((s.value() / count as f64).sqrt(), count)
+    }
+}
+
+/// PDEV at factor m (tau = m tau0): (value, terms counted).
+pub fn pdev(p: &Phase, m: usize, tau0: f64) -> (f64, u64) {
+    let x = &p.x;
+    let n = x.len();
+    if m == 0 || n < 2 * m + 1 {
+        return (f64::NAN, 0);
+    }
+    let mf = m as f64;
+    if m == 1 {
+        let (mut s, mut count) = (Dd::ZERO, 0u64);
+        for i in 0..n - 2 {
+            if p.ok(i, i + 2) {
+                let d = x[i + 2].sub(x[i + 1]).sub(x[i + 1].sub(x[i])).value();
+                s.add(d * d);
+                count += 1;
+            }
+        }
+        return if count == 0 { (f64::NAN, 0) } else { ((s.value() / (2.0 * count as f64)).sqrt() / tau0, count) };
+    }
+    let big_m = n - 2 * m;
+    let d = |j: usize| x[j].sub(x[j + m]);
+    let c = (mf - 1.0) / 2.0;
+    // S(0) = sum_k d_k, T(0) = sum_k (c - k) d_k
+    let (mut s, mut t) = (Dd::ZERO, Dd::ZERO);
+    for k in 0..m {
+        s.add_dd(d(k));
+        let mut w = d(k);
+        w = Dd::new(w.hi * (c - k as f64), w.lo * (c - k as f64));
+        t.add_dd(w);
+    }
+    let (mut acc, mut count) = (Dd::ZERO, 0u64);
+    for i in 0..big_m {
+        if i > 0 {
+            let (out, inn) = (d(i - 1), d(i - 1 + m));
+            s.add_dd(Dd { hi: -out.hi, lo: -out.lo });
+            s.add_dd(inn);
+            t.add_scaled(out, -c);
+            t.add_scaled(inn, c - mf);
+            t.add_dd(s);
+        }
+        if p.ok(i, i + 2 * m - 1) {
+            let v = t.value();
+            acc.add(v * v);
+            count += 1;
+        }
+    }
+    if count == 0 {
+        return (f64::NAN, 0);
+    }
+    let tau = mf * tau0;
+    ((72.0 * acc.value() / (count as f64 * mf.powi(4) * tau * tau)).sqrt(), count)
+}
+
+/// The three statistics by name.
+pub fn evaluate(name: &str, data: &[f64], rate: f64, dt: DataType, ms: &[usize]) -> Result<(Vec<f64>, Vec<u64>)> {
+    let tau0 = crate::series::check_rate(rate)?;
+    let p = Phase::new(data, rate, dt)?;
+    let f: Box<dyn Fn(usize) -> (f64, u64) + Sync> = match name {
+        "mtie" => Box::new(|m| mtie(&p, m)),
+        "tierms" => Box::new(|m| tie_rms(&p, m)),
+        "pdev" => Box::new(|m| pdev(&p, m, tau0)),
+        other => return Err(CoreError::invalid("statistic", format!("{other:?}"), "is not one of 'mtie', 'tierms', 'pdev'")),
+    };
+    use rayon::prelude::*;
+    let out: Vec<(f64, u64)> = ms.par_iter().map(|&m| f(m)).collect();
+    Ok(out.into_iter().unzip())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::lcg_normal;
+
+    /// Direct forms, O(N m), on plain f64 points.
+    fn direct(x: &[f64], m: usize, tau0: f64) -> (f64, f64, f64) {
+        let n = x.len();
+        let mt = (0..n - m).map(|i| {
+            let w = &x[i..=i + m];
+            w.iter().cloned().fold(f64::MIN, f64::max) - w.iter().cloned().fold(f64::MAX, f64::min)
+        }).fold(f64::MIN, f64::max);
+        let tie = ((0..n - m).map(|i| (x[i + m] - x[i]).powi(2)).sum::<f64>() / (n - m) as f64).sqrt();
+        let big_m = n - 2 * m;
+        let c = (m as f64 - 1.0) / 2.0;
+        let s: f64 = (0..big_m).map(|i| (0..m).map(|k| (c - k as f64) * (x[i + k] - x[i + k + m])).sum::<f64>().powi(2)).sum();
+        let mf = m as f64;
+        let pd = (72.0 * s / (big_m as f64 * mf.powi(4) * (mf * tau0).powi(2))).sqrt();
+        (mt, tie, pd)
+    }
+
+    #[test]
+    fn fast_forms_equal_the_direct_forms() {
+        let y = lcg_normal(3000, 7);
+        let x: Vec<f64> = y.iter().scan(0.0, |a, v| { *a += v; Some(*a) }).collect();
+        let p = Phase::new(&x, 2.0, DataType::Angle).unwrap();
+        for m in [1usize, 2, 3, 7, 64, 500, 1400] {
+            let (mt, tie, pd) = direct(&x, m, 0.5);
+            assert!((mtie(&p, m).0 - mt).abs() <= 1e-12 * mt, "mtie m={m}");
+            assert!((tie_rms(&p, m).0 - tie).abs() <= 1e-12 * tie, "tie m={m}");
+            if m > 1 {
+                assert!((pdev(&p, m, 0.5).0 - pd).abs() <= 1e-9 * pd, "pdev m={m}: {} vs {pd}", pdev(&p, m, 0.5).0);
+            }
+        }
+        // rate data are the same points, summed
+        let r = Phase::new(&y, 2.0, DataType::Rate).unwrap();
+        let xr: Vec<f64> = std::iter::once(0.0).chain(y.iter().scan(0.0, |a, v| { *a += v * 0.5; Some(*a) })).collect();
+        let (mt, _, pd) = direct(&xr, 16, 0.5);
+        assert!((mtie(&r, 16).0 - mt).abs() <= 1e-12 * mt);
+        assert!((pdev(&r, 16, 0.5).0 - pd).abs() <= 1e-9 * pd);
+    }
+
+    #[test]
+    fn a_gap_drops_what_it_touches() {
+        let mut x: Vec<f64> = (0..200).map(|i| (i as f64 * 0.37).sin()).collect();
+        x[100] = f64::NAN;
+        let p = Phase::new(&x, 1.0, DataType::Angle).unwrap();
+        assert_eq!(mtie(&p, 10).1, (200 - 10) as u64 - 11); // the 11 windows holding point 100
+        assert_eq!(tie_rms(&p, 10).1, (200 - 10) as u64 - 2);
+    }
+}

@@ -1,0 +1,59 @@
+"""MTIE, TIE rms and PDEV against allantools on random data, rate and phase, and their
+refusals: no EDF is published for them here."""
+
+import allantools
+import numpy as np
+import pytest
+
+import dynavar
+
+
+@pytest.fixture(scope="module")
+def phase():
+    return np.cumsum(np.random.default_rng(17).standard_normal(4000)) * 1e-9
+
+
+@pytest.mark.parametrize("name", ["mtie", "tierms", "pdev"])
+@pytest.mark.parametrize("taus", ["octave", "decade", [3.0, 17.0, 250.0]])
+def test_equals_allantools_on_phase_data(phase, name, taus):
+    got = getattr(dynavar, name)(phase, 2.0, "phase", taus=taus)
+    t, d, e, n = getattr(allantools, name)(phase, rate=2.0, data_type="phase", taus=got.taus)
+    np.testing.assert_allclose(t, got.taus)
+    np.testing.assert_allclose(got.devs, d, rtol=1e-9)
+    np.testing.assert_array_equal(got.ns, n.astype(np.int64))
+
+
+@pytest.mark.parametrize("name", ["mtie", "tierms", "pdev"])
+def test_rate_data_are_their_integrated_phase(name):
+    y = 1e-3 + np.random.default_rng(5).standard_normal(3000) * 1e-9  # a frequency offset too
+    # allantools removes the mean frequency before it integrates; dynavar keeps the offset (the
+    # time error as it accumulates), so the two agree on the data less their mean
+    got = getattr(dynavar, name)(y - y.mean(), 10.0, "freq")
+    t, d, e, n = getattr(allantools, name)(y, rate=10.0, data_type="freq", taus=got.taus)
+    np.testing.assert_allclose(got.devs, d, rtol=1e-6)
+    with_offset = getattr(dynavar, name)(y, 10.0, "freq", taus=got.taus)
+    if name == "pdev":  # blind to a frequency offset
+        np.testing.assert_allclose(with_offset.devs, got.devs, rtol=1e-6)
+    else:  # the offset's ramp, 1e-3 s/s over tau, dominates
+        np.testing.assert_allclose(with_offset.devs, 1e-3 * got.taus, rtol=1e-3)
+
+
+def test_exact_under_a_bias_and_gaps_drop_what_they_touch():
+    x = np.cumsum(np.random.default_rng(2).standard_normal(2000))
+    a = dynavar.mtie(x + 1e9, 1.0, "phase")
+    b = dynavar.mtie(x, 1.0, "phase")
+    np.testing.assert_allclose(a.devs, b.devs, rtol=1e-6)  # 1e9 offset: 1e-16 * 1e9 of a unit-size value
+    g = x.copy()
+    g[1000] = np.nan
+    r = dynavar.tierms(g, 1.0, "phase", taus=[4.0])
+    assert r.ns[0] == 2000 - 4 - 2  # the two pairs that hold point 1000
+    want = np.sqrt(np.nanmean((g[4:] - g[:-4]) ** 2))
+    assert r.devs[0] == pytest.approx(want, rel=1e-12)
+
+
+def test_no_intervals_for_them():
+    r = dynavar.pdev(np.random.default_rng(1).standard_normal(500))
+    with pytest.raises(dynavar.InvalidArgumentError, match="'pdev' has no published EDF"):
+        dynavar.confidence(r)
+    with pytest.raises(dynavar.TooShortError, match="mtie: 0 samples given"):
+        dynavar.mtie([])
