@@ -57,3 +57,34 @@ def test_no_intervals_for_them():
         dynavar.confidence(r)
     with pytest.raises(dynavar.TooShortError, match="mtie: 0 samples given"):
         dynavar.mtie([])
+
+
+def test_gcodev_equals_allantools_and_keeps_the_sign():
+    rng = np.random.default_rng(9)
+    common = np.cumsum(rng.standard_normal(5000))
+    x1 = common + np.cumsum(rng.standard_normal(5000)) * 0.5
+    x2 = common + np.cumsum(rng.standard_normal(5000)) * 0.5
+    got = dynavar.gcodev(x1, x2, 1.0, "phase")
+    t, d, e, n = allantools.gcodev(x1, x2, rate=1.0, data_type="phase", taus=got.taus)
+    np.testing.assert_allclose(got.devs, d, rtol=1e-9)
+    np.testing.assert_array_equal(got.ns, n.astype(np.int64))
+    assert np.all(got.sign > 0)
+    assert np.all(dynavar.gcodev(x1, -x1, 1.0, "phase").sign < 0)
+    # with itself, the Allan deviation
+    np.testing.assert_allclose(dynavar.gcodev(x1, x1, 1.0, "phase").devs, dynavar.oadev(x1, 1.0, "phase").devs, rtol=1e-12)
+    with pytest.raises(dynavar.InvalidArgumentError, match="must have as many samples as data_1"):
+        dynavar.gcodev(x1, x2[:-1], 1.0, "phase")
+
+
+def test_three_cornered_hat_recovers_each_unit_and_equals_allantools():
+    rng = np.random.default_rng(4)
+    n = 20000
+    a, b, c = (s * np.cumsum(rng.standard_normal(n)) for s in (1.0, 2.0, 3.0))  # white FM of three sizes
+    got = dynavar.three_cornered_hat(a - b, b - c, c - a, rate=1.0)
+    t, d, e, ns = allantools.three_cornered_hat_phase(a - b, b - c, c - a, 1.0, got.taus, allantools.oadev)
+    np.testing.assert_allclose(got.devs, d, rtol=1e-9)
+    # unit a's own deviation where the comparisons hold ~1e4 terms (the hat subtracts variances,
+    # so its scatter is several times that of one deviation)
+    truth = dynavar.oadev(a, 1.0, "phase", taus=got.taus)
+    short = got.taus <= 2
+    np.testing.assert_allclose(got.devs[short], truth.devs[short], rtol=0.05)

@@ -48,6 +48,9 @@ def spill_bytes() -> int: ...
 def tau_factors(rate: float, max_m: int, taus_kind: str | None = None, taus_seconds: list[float] | None = None) -> U64:
     """The factors a tau grid names up to max_m."""
 
+def gcodev(data_1: F64, data_2: F64, rate: float, data_type: str, ms: list[int]) -> tuple[F64, U64, F64]:
+    """(sqrt(|covariance|), counts, signs of the covariance) at the factors ms."""
+
 def timing_dev(statistic: str, data: F64, rate: float, data_type: str, ms: list[int]) -> tuple[F64, U64]:
     """(values, counts) of "mtie", "tierms" or "pdev" at the factors ms."""
 

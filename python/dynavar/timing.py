@@ -1,5 +1,6 @@
-"""Time-interval-error statistics and the parabolic deviation: :func:`mtie`, :func:`tierms`,
-:func:`pdev` (allantools' names and definitions; the core's ``timing`` module, O(N) per tau).
+"""Time-interval-error statistics, the parabolic deviation and comparisons of several clocks or
+gyros: :func:`mtie`, :func:`tierms`, :func:`pdev`, :func:`gcodev`, :func:`three_cornered_hat`
+(allantools' names and definitions; the core's ``timing`` module, O(N) per tau).
 
 MTIE and TIE rms are in the unit of the phase (angle) points, for rate data the rate unit times
 seconds; PDEV is in the rate unit. Rate data are integrated as they are: a frequency offset (a
@@ -69,3 +70,74 @@ def _make(name: str):
 mtie = _make("mtie")
 tierms = _make("tierms")
 pdev = _make("pdev")
+
+
+def gcodev(data_1, data_2, rate=1.0, data_type="freq", taus="octave") -> StaticResult:
+    """Groslambert codeviation of two records measured at the same instants: the square root of
+    the magnitude of the overlapping Allan covariance of their second differences (allantools'
+    ``gcodev``); noise common to both remains, independent noise averages out.
+
+    Parameters
+    ----------
+    data_1, data_2 : array_like, shape (M,)
+        The two records (the same length; NaN marks a missing sample).
+    rate, data_type, taus
+        As for :func:`dynavar.oadev`.
+
+    Returns
+    -------
+    StaticResult
+        ``devs`` the codeviation; ``sign`` (an extra attribute, shape (T,)) the sign of the
+        covariance, which allantools drops.
+    """
+    a, b = as_data(data_1, "data_1"), as_data(data_2, "data_2")
+    dt, r = as_data_type(data_type), as_rate(rate)
+    kind, seconds = as_taus(taus)
+    points = a.size + (1 if dt == "freq" else 0)
+    ms = [int(m) for m in _core.tau_factors(r, max(0, (points - 1) // 2), kind, seconds)]
+    if not ms:
+        raise TooShortError(f"gcodev: {a.size} samples given, at least {3 - (1 if dt == 'freq' else 0)} needed")
+    devs, ns, sign = _core.gcodev(a, b, r, dt, ms)
+    ns = ns.astype(np.int64)
+    keep = ns >= 2
+    m = np.asarray(ms, dtype=np.int64)
+    res = StaticResult(taus=m[keep] / r, devs=devs[keep], errs=devs[keep] / np.sqrt(ns[keep]), ns=ns[keep], m=m[keep],
+                       estimator="gcodev", rate=r, data_type=dt, n_samples=a.size, dropped=m[~keep] / r)
+    res.sign = sign[keep]
+    return res
+
+
+def three_cornered_hat(ab, bc, ca, rate=1.0, data_type="phase", taus="octave", estimator="oadev") -> StaticResult:
+    """The deviation of unit a from the pairwise comparisons of three units a, b, c (the
+    three-cornered hat: ``var_a = (var_ab + var_ca - var_bc) / 2``, Gray and Allan 1974; a
+    negative estimate, which scatter can give, is set to 0 as allantools does).
+
+    Parameters
+    ----------
+    ab, bc, ca : array_like, shape (M,)
+        The differences a - b, b - c and c - a (the same instants).
+    rate : float, default 1.0
+    data_type : default "phase"
+        As allantools' ``three_cornered_hat_phase`` takes phase differences.
+    taus : default "octave"
+    estimator : str, default "oadev"
+        Any static estimator name of the core's table.
+
+    Returns
+    -------
+    StaticResult
+        Unit a's deviation at the taus all three comparisons have; ``ns`` those of ``ab``.
+    """
+    from . import static
+
+    if estimator not in static.ESTIMATORS:
+        raise InvalidArgumentError(f"estimator={estimator!r} is not one of {', '.join(map(repr, static.ESTIMATORS))}")
+    fn = getattr(static, estimator)
+    r_ab, r_bc, r_ca = (fn(x, rate, data_type, taus) for x in (ab, bc, ca))
+    common = np.intersect1d(np.intersect1d(r_ab.m, r_bc.m), r_ca.m)
+    pick = lambda res: res.devs[np.isin(res.m, common)] ** 2  # noqa: E731
+    var = 0.5 * (pick(r_ab) + pick(r_ca) - pick(r_bc))
+    dev = np.sqrt(np.maximum(var, 0.0))
+    ns = r_ab.ns[np.isin(r_ab.m, common)]
+    return StaticResult(taus=common / r_ab.rate, devs=dev, errs=dev / np.sqrt(ns), ns=ns, m=common.astype(np.int64),
+                        estimator=estimator, rate=r_ab.rate, data_type=r_ab.data_type, n_samples=r_ab.n_samples)

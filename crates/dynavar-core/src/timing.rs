@@ -208,6 +208,42 @@ pub fn pdev(p: &Phase, m: usize, tau0: f64) -> (f64, u64) {
     ((72.0 * acc.value() / (count as f64 * mf.powi(4) * tau * tau)).sqrt(), count)
 }
 
+/// GCODEV (Groslambert codeviation; allantools' `gcodev`) of two records at factor m: the
+/// overlapping Allan covariance `sum_i d2_1(i) d2_2(i) / (2 n (m tau0)^2)` of their second
+/// differences, as `sqrt(|covariance|)` (its sign in the third value), with the terms counted.
+pub fn gcodev(a: &Phase, b: &Phase, m: usize, tau0: f64) -> (f64, u64, f64) {
+    let n = a.x.len().min(b.x.len());
+    if m == 0 || n < 2 * m + 1 {
+        return (f64::NAN, 0, f64::NAN);
+    }
+    let d2 = |p: &Phase, i: usize| p.x[i + 2 * m].sub(p.x[i + m]).sub(p.x[i + m].sub(p.x[i])).value();
+    let (mut s, mut count) = (Dd::ZERO, 0u64);
+    for i in 0..n - 2 * m {
+        if a.ok(i, i + 2 * m) && b.ok(i, i + 2 * m) {
+            s.add(d2(a, i) * d2(b, i));
+            count += 1;
+        }
+    }
+    if count == 0 {
+        return (f64::NAN, 0, f64::NAN);
+    }
+    let tau = m as f64 * tau0;
+    let cov = s.value() / (2.0 * count as f64 * tau * tau);
+    (cov.abs().sqrt(), count, cov.signum())
+}
+
+/// GCODEV at each factor: (values, counts, signs of the covariance).
+pub fn evaluate_gcodev(a: &[f64], b: &[f64], rate: f64, dt: DataType, ms: &[usize]) -> Result<(Vec<f64>, Vec<u64>, Vec<f64>)> {
+    if a.len() != b.len() {
+        return Err(CoreError::invalid("data_2", format!("<{} samples>", b.len()), format!("must have as many samples as data_1 ({})", a.len())));
+    }
+    let tau0 = crate::series::check_rate(rate)?;
+    let (pa, pb) = (Phase::new(a, rate, dt)?, Phase::new(b, rate, dt)?);
+    use rayon::prelude::*;
+    let out: Vec<(f64, u64, f64)> = ms.par_iter().map(|&m| gcodev(&pa, &pb, m, tau0)).collect();
+    Ok((out.iter().map(|o| o.0).collect(), out.iter().map(|o| o.1).collect(), out.iter().map(|o| o.2).collect()))
+}
+
 /// The three statistics by name.
 pub fn evaluate(name: &str, data: &[f64], rate: f64, dt: DataType, ms: &[usize]) -> Result<(Vec<f64>, Vec<u64>)> {
     let tau0 = crate::series::check_rate(rate)?;
@@ -263,6 +299,21 @@ mod tests {
         let (mt, _, pd) = direct(&xr, 16, 0.5);
         assert!((mtie(&r, 16).0 - mt).abs() <= 1e-12 * mt);
         assert!((pdev(&r, 16, 0.5).0 - pd).abs() <= 1e-9 * pd);
+    }
+
+    #[test]
+    fn gcodev_of_a_record_with_itself_is_its_allan_deviation() {
+        let y = lcg_normal(5000, 3);
+        let p = Phase::new(&y, 4.0, DataType::Rate).unwrap();
+        let q: Vec<f64> = y.iter().map(|v| -v).collect();
+        let pq = Phase::new(&q, 4.0, DataType::Rate).unwrap();
+        let oadev = crate::compute_data(&y, 4.0, DataType::Rate, crate::Estimator::Oadev, &crate::TauSpec::Octave, crate::Control::none()).unwrap();
+        for (k, &m) in oadev.m.iter().enumerate() {
+            let (g, n, sign) = gcodev(&p, &p, m, 0.25);
+            assert!((g - oadev.devs[k]).abs() <= 1e-12 * g && n == oadev.ns[k] && sign > 0.0, "m={m}");
+            let (g2, _, sign2) = gcodev(&p, &pq, m, 0.25);
+            assert!((g2 - g).abs() <= 1e-12 * g && sign2 < 0.0);
+        }
     }
 
     #[test]

@@ -206,6 +206,15 @@ fn timing_dev<'py>(py: Python<'py>, statistic: &str, data: PyReadonlyArray1<'py,
     Ok((d.into_pyarray(py), n.into_pyarray(py)))
 }
 
+/// gcodev(data_1, data_2, rate, data_type, ms) -> (devs, ns, signs)
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn gcodev<'py>(py: Python<'py>, data_1: PyReadonlyArray1<'py, f64>, data_2: PyReadonlyArray1<'py, f64>, rate: f64, data_type: &str, ms: Vec<usize>) -> PyResult<(F64Array<'py>, U64Array<'py>, F64Array<'py>)> {
+    let (a, b) = (data_1.as_slice()?, data_2.as_slice()?);
+    let (d, n, s) = run(py, || dynavar_core::timing::evaluate_gcodev(a, b, rate, DataType::parse(data_type)?, &ms))?;
+    Ok((d.into_pyarray(py), n.into_pyarray(py), s.into_pyarray(py)))
+}
+
 /// set_spill_bytes(bytes): arrays of the record's length from this size on live in a mapped file
 #[pyfunction]
 fn set_spill_bytes(bytes: u64) {
@@ -372,6 +381,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(memory_limit, m)?)?;
     m.add_function(wrap_pyfunction!(set_spill_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(timing_dev, m)?)?;
+    m.add_function(wrap_pyfunction!(gcodev, m)?)?;
     m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(spill_bytes, m)?)?;
     m.add("TooLargeError", py.get_type::<TooLargeError>())?;
