@@ -11,7 +11,7 @@ from .dynamic import DynamicResult, davar, kdtvar
 from .schedule import Schedule
 from .stream import DavarStream, KdtvarStream, StaticStream
 from .noise import NoiseFit, fit_noise
-from . import io, simulate
+from . import io, prep, simulate
 from .analysis import Analysis, analyze
 from .fleet import batch
 from .errors import (
@@ -53,6 +53,7 @@ __all__ = [
     "fit_noise",
     "NoiseFit",
     "simulate",
+    "prep",
     "io",
     "analyze",
     "Analysis",

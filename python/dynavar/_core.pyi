@@ -51,6 +51,14 @@ def tau_factors(rate: float, max_m: int, taus_kind: str | None = None, taus_seco
 def gcodev(data_1: F64, data_2: F64, rate: float, data_type: str, ms: list[int]) -> tuple[F64, U64, F64]:
     """(sqrt(|covariance|), counts, signs of the covariance) at the factors ms."""
 
+def prep_drift(data: F64, model: str) -> tuple[F64, list[float]]:
+    """(fitted drift, parameters with t in samples)."""
+
+def prep_outliers(data: F64, k: float) -> tuple[U64, float, float]:
+    """(indices, median, MAD) of the MAD rule."""
+
+def prep_convert(data: F64, tau0: float, to: str) -> F64: ...
+def prep_average(data: F64, factor: int) -> F64: ...
 def timing_dev(statistic: str, data: F64, rate: float, data_type: str, ms: list[int]) -> tuple[F64, U64]:
     """(values, counts) of "mtie", "tierms" or "pdev" at the factors ms."""
 

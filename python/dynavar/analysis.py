@@ -35,6 +35,8 @@ class Options:
     window_step: float | None = None
     threshold: object = "auto"
     hop: int | None = None
+    drift: str | None = None
+    outliers: float | None = None
 
 
 @dataclass
@@ -200,6 +202,26 @@ def check_options(opts: Options, n: int):
             raise InvalidArgumentError(f"--{name.replace('_', '-')}={v} exceeds the record ({n} samples)")
     if n < 32:
         raise InvalidArgumentError(f"the record has {n} samples; at least 32 are needed for an analysis")
+    if opts.drift is not None and opts.drift not in ("linear", "quadratic", "log"):
+        raise InvalidArgumentError(f"--remove-drift={opts.drift!r} is not one of 'linear', 'quadratic', 'log'")
+    if opts.outliers is not None and not (np.isfinite(opts.outliers) and opts.outliers > 0):
+        raise InvalidArgumentError(f"--remove-outliers={opts.outliers!r} must be a number of median absolute deviations > 0")
+
+
+def preprocess(name: str, y, rate: float, opts: Options, notes: list):
+    """The axis' samples less the outliers and the drift the options ask to remove (outliers
+    first, so that they do not bend the drift fit); each removal is noted."""
+    from . import prep
+
+    if opts.outliers is not None:
+        y, r = prep.remove_outliers(y, opts.outliers)
+        notes.append(f"{r.params['count']} outlier(s) removed from {name!r} (|y - median| > {opts.outliers:g} MAD / 0.6745 "
+                     f"= {r.params['limit']:.4g}; now missing samples)")
+    if opts.drift is not None:
+        y, r = prep.remove_drift(y, rate, opts.drift)
+        coef = ", ".join(f"{k} = {v:.6g}" for k, v in r.params.items() if k != "model")
+        notes.append(f"{opts.drift} drift removed from {name!r} ({coef}; t in seconds)")
+    return y
 
 
 class InputError(InvalidArgumentError):
@@ -333,7 +355,7 @@ class Analysis:
 
 def analyze(source, rate=None, units=None, *, columns=None, data_type=None, method="kdtvar", window=None, min_window=None,
             max_window=None, window_step=None, threshold="auto", hop=None, time_column=None, time_unit=None, topic=None,
-            ignore_time=False, out=None, progress=None) -> Analysis:
+            ignore_time=False, drift=None, outliers=None, out=None, progress=None) -> Analysis:
     """Analyse a recording as ``dynavar analyze`` does, without writing anything.
 
     Parameters
@@ -358,6 +380,11 @@ def analyze(source, rate=None, units=None, *, columns=None, data_type=None, meth
         :func:`dynavar.dynamic.default_windows`).
     time_column, time_unit, topic, ignore_time
         As for :func:`dynavar.io.read`.
+    drift : {"linear", "quadratic", "log"}, optional
+        A drift model to fit and remove from every axis first (:func:`dynavar.prep.remove_drift`).
+    outliers : float, optional
+        Remove samples beyond this many median absolute deviations first
+        (:func:`dynavar.prep.remove_outliers`). Each removal is listed in the record's notes.
     out : path, optional
         The output directory a later :meth:`Analysis.report` will write: checked now, before
         any work.
@@ -391,7 +418,8 @@ def analyze(source, rate=None, units=None, *, columns=None, data_type=None, meth
         cols = {c: cols[c] for c in rec.default_columns}
     rate, sampling = _rate(rate, rec, source_name)
     opts = Options(rate=rate, columns=list(cols), data_type=data_type, units=units, method=method, window=window,
-                   min_window=min_window, max_window=max_window, window_step=window_step, threshold=threshold, hop=hop)
+                   min_window=min_window, max_window=max_window, window_step=window_step, threshold=threshold, hop=hop,
+                   drift=drift, outliers=None if outliers is None else float(outliers))
     check_options(opts, rec.n)
     skipped, live = [], []
     for name, y in cols.items():
@@ -409,7 +437,8 @@ def analyze(source, rate=None, units=None, *, columns=None, data_type=None, meth
         base = run.pos + 1
         units_of = {"static": 1, "dynamic": 0, "fit": 2}  # the dynamic part moves the bar itself
         desc = {"static": f"{ax.name}: {method}", "dynamic": f"{ax.name}: per-window fits", "fit": f"{ax.name}: done"}
-        results.append(analyze_axis(ax, cols[ax.name], rate, opts, progress=run.core(base, 6, f"{ax.name}: {method}"),
+        y = preprocess(ax.name, cols[ax.name], rate, opts, rec.notes) if (drift or outliers is not None) else cols[ax.name]
+        results.append(analyze_axis(ax, y, rate, opts, progress=run.core(base, 6, f"{ax.name}: {method}"),
                                     step=lambda label, ax=ax: run.step(f"{ax.name}: {label}", units_of[label], desc[label])))
     rec.notes.extend(f"column {n!r} skipped: constant or fewer than 32 finite samples" for n in skipped)
     if not isinstance(progress, RunProgress):

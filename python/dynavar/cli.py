@@ -28,7 +28,7 @@ def _analyze_options(args) -> dict:
     return dict(rate=args.rate, units=args.units, columns=args.column, data_type=args.data_type, method=args.method,
                 window=args.window, min_window=args.min_window, max_window=args.max_window, window_step=args.window_step,
                 threshold=threshold_option(args.threshold), hop=args.hop, time_column=args.time_column, time_unit=args.time_unit,
-                topic=args.topic, ignore_time=args.ignore_time)
+                topic=args.topic, ignore_time=args.ignore_time, drift=args.remove_drift, outliers=args.remove_outliers)
 
 
 def _analyze(args) -> int:
@@ -168,6 +168,8 @@ def _add_analyze_options(a) -> None:
     a.add_argument("--window-step", type=float)
     a.add_argument("--threshold", default="auto", help="kurtosis threshold k, or 'auto'")
     a.add_argument("--hop", type=int)
+    a.add_argument("--remove-drift", choices=["linear", "quadratic", "log"], help="fit and remove a drift model first (noted in the report)")
+    a.add_argument("--remove-outliers", type=float, metavar="K", help="remove samples beyond K median absolute deviations first")
 
 
 def _more_commands(p, sub) -> None:

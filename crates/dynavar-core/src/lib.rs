@@ -60,6 +60,7 @@ pub mod moments;
 pub mod noise_id;
 pub mod octave;
 pub mod plan;
+pub mod prep;
 mod par;
 pub mod running;
 pub mod schedule;

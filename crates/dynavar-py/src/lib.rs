@@ -215,6 +215,41 @@ fn gcodev<'py>(py: Python<'py>, data_1: PyReadonlyArray1<'py, f64>, data_2: PyRe
     Ok((d.into_pyarray(py), n.into_pyarray(py), s.into_pyarray(py)))
 }
 
+/// prep_drift(data, model) -> (fitted drift, parameters with t in samples)
+#[pyfunction]
+fn prep_drift<'py>(py: Python<'py>, data: PyReadonlyArray1<'py, f64>, model: &str) -> PyResult<(F64Array<'py>, Vec<f64>)> {
+    let x = data.as_slice()?;
+    let (fit, p) = run(py, || dynavar_core::prep::drift(x, model))?;
+    Ok((fit.into_pyarray(py), p))
+}
+
+/// prep_outliers(data, k) -> (indices, median, mad)
+#[pyfunction]
+fn prep_outliers<'py>(py: Python<'py>, data: PyReadonlyArray1<'py, f64>, k: f64) -> PyResult<(U64Array<'py>, f64, f64)> {
+    let x = data.as_slice()?;
+    let (idx, med, mad) = run(py, || dynavar_core::prep::outliers(x, k))?;
+    Ok((idx.into_iter().map(|i| i as u64).collect::<Vec<_>>().into_pyarray(py), med, mad))
+}
+
+/// prep_convert(data, tau0, to) -> phase ("phase") or frequency ("freq")
+#[pyfunction]
+fn prep_convert<'py>(py: Python<'py>, data: PyReadonlyArray1<'py, f64>, tau0: f64, to: &str) -> PyResult<F64Array<'py>> {
+    let x = data.as_slice()?;
+    let out = run(py, || match to {
+        "phase" => Ok(dynavar_core::prep::freq_to_phase(x, tau0)),
+        "freq" => Ok(dynavar_core::prep::phase_to_freq(x, tau0)),
+        other => Err(CoreError::InvalidArgument { name: "to", value: format!("{other:?}"), reason: "is not 'phase' or 'freq'".into() }),
+    })?;
+    Ok(out.into_pyarray(py))
+}
+
+/// prep_average(data, factor) -> block means
+#[pyfunction]
+fn prep_average<'py>(py: Python<'py>, data: PyReadonlyArray1<'py, f64>, factor: usize) -> PyResult<F64Array<'py>> {
+    let x = data.as_slice()?;
+    Ok(run(py, || dynavar_core::prep::average(x, factor))?.into_pyarray(py))
+}
+
 /// set_spill_bytes(bytes): arrays of the record's length from this size on live in a mapped file
 #[pyfunction]
 fn set_spill_bytes(bytes: u64) {
@@ -382,6 +417,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_spill_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(timing_dev, m)?)?;
     m.add_function(wrap_pyfunction!(gcodev, m)?)?;
+    m.add_function(wrap_pyfunction!(prep_drift, m)?)?;
+    m.add_function(wrap_pyfunction!(prep_outliers, m)?)?;
+    m.add_function(wrap_pyfunction!(prep_convert, m)?)?;
+    m.add_function(wrap_pyfunction!(prep_average, m)?)?;
     m.add_function(wrap_pyfunction!(tau_factors, m)?)?;
     m.add_function(wrap_pyfunction!(spill_bytes, m)?)?;
     m.add("TooLargeError", py.get_type::<TooLargeError>())?;
