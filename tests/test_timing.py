@@ -88,3 +88,24 @@ def test_three_cornered_hat_recovers_each_unit_and_equals_allantools():
     truth = dynavar.oadev(a, 1.0, "phase", taus=got.taus)
     short = got.taus <= 2
     np.testing.assert_allclose(got.devs[short], truth.devs[short], rtol=0.05)
+
+
+@pytest.mark.parametrize("noise, alpha", [("wpm", 2), ("wfm", 0), ("rwfm", -2), ("fpm", 1), ("ffm", -1)])
+def test_gradev_deviations_of_allantools_and_the_sp1065_intervals(noise, alpha):
+    import allantools.ci as aci
+
+    x = np.cumsum(np.random.default_rng(12).standard_normal(3000))
+    x[[100, 1500, 1501]] = np.nan
+    got = dynavar.gradev(x, 1.0, "phase", ci=0.9, noise=noise)
+    t, d, e, n = allantools.gradev(x, rate=1.0, data_type="phase", taus=got.taus)
+    np.testing.assert_allclose(got.devs, d, rtol=1e-9)
+    np.testing.assert_array_equal(got.ns, np.asarray(n, dtype=np.int64))
+    # the simple EDF of SP 1065 Table 5 (allantools.ci's implementation) and its chi-square bounds
+    N = int(np.isfinite(x).sum())
+    for k, m in enumerate(got.m):
+        edf = aci.edf_simple(N, m, alpha)
+        assert got.edf_values[k] == pytest.approx(edf, rel=1e-12)
+        lo, hi = aci.confidence_interval(got.devs[k], edf, 0.9)
+        assert (got.lo[k], got.hi[k]) == (pytest.approx(lo, rel=1e-9), pytest.approx(hi, rel=1e-9))
+    with pytest.raises(dynavar.InvalidArgumentError, match="noise='pink'"):
+        dynavar.gradev(x, noise="pink")

@@ -25,7 +25,7 @@ from .errors import (
 )
 from ._memory import memory_limit, set_memory_limit, set_spill_size, spill_size
 from .static import StaticResult, adev, from_allantools, hdev, mdev, oadev, ohdev, tdev, totdev
-from .timing import gcodev, mtie, pdev, three_cornered_hat, tierms
+from .timing import gcodev, gradev, mtie, pdev, three_cornered_hat, tierms
 
 __all__ = [
     "__version__",
@@ -40,6 +40,7 @@ __all__ = [
     "tierms",
     "pdev",
     "gcodev",
+    "gradev",
     "three_cornered_hat",
     "StaticResult",
     "from_allantools",

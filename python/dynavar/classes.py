@@ -320,6 +320,23 @@ def chi2_ppf(q, df):
     return 2.0 * gammaincinv(np.asarray(df, dtype=float) / 2.0, q)
 
 
+def edf_simple(n: int, m: int, alpha: int) -> float:
+    """The simple EDF of the overlapping Allan variance of n phase points at factor m for noise
+    class alpha (NIST SP 1065, Table 5; Stable32's approximation)."""
+    N, m = float(n), float(m)
+    if alpha == 2:
+        return (N + 1) * (N - 2 * m) / (2 * (N - m))
+    if alpha == 1:
+        return float(np.exp(np.sqrt(np.log((N - 1) / (2 * m)) * np.log((2 * m + 1) * (N - 1) / 4))))
+    if alpha == 0:
+        return (3 * (N - 1) / (2 * m) - 2 * (N - 2) / N) * 4 * m * m / (4 * m * m + 5)
+    if alpha == -1:
+        return 2 * (N - 2) / (2.3 * N - 4.9) if m == 1 else 5 * N * N / (4 * m * (N + 3 * m))
+    if alpha == -2:
+        return (N - 2) / (m * (N - 3) ** 2) * ((N - 1) ** 2 - 3 * m * (N - 1) + 4 * m * m)
+    raise InvalidArgumentError(f"alpha={alpha!r} is not a noise class of SP 1065 Table 5 (2, 1, 0, -1, -2)")
+
+
 def interval(devs, edf_values, level: float):
     """Chi-square interval of deviations with `edf_values` degrees of freedom."""
     devs = np.asarray(devs, dtype=float)

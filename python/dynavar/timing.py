@@ -1,5 +1,6 @@
-"""Time-interval-error statistics, the parabolic deviation and comparisons of several clocks or
-gyros: :func:`mtie`, :func:`tierms`, :func:`pdev`, :func:`gcodev`, :func:`three_cornered_hat`
+"""Time-interval-error statistics, the parabolic deviation, the gap-resistant Allan deviation
+and comparisons of several clocks or gyros: :func:`mtie`, :func:`tierms`, :func:`pdev`,
+:func:`gradev`, :func:`gcodev`, :func:`three_cornered_hat`
 (allantools' names and definitions; the core's ``timing`` module, O(N) per tau).
 
 MTIE and TIE rms are in the unit of the phase (angle) points, for rate data the rate unit times
@@ -141,3 +142,43 @@ def three_cornered_hat(ab, bc, ca, rate=1.0, data_type="phase", taus="octave", e
     ns = r_ab.ns[np.isin(r_ab.m, common)]
     return StaticResult(taus=common / r_ab.rate, devs=dev, errs=dev / np.sqrt(ns), ns=ns, m=common.astype(np.int64),
                         estimator=estimator, rate=r_ab.rate, data_type=r_ab.data_type, n_samples=r_ab.n_samples)
+
+
+NOISE = {"wpm": 2, "fpm": 1, "wfm": 0, "ffm": -1, "rwfm": -2}
+
+
+def gradev(data, rate=1.0, data_type="freq", taus="octave", ci=0.9, noise="wpm") -> StaticResult:
+    """Gap-resistant overlapping Allan deviation (allantools' ``gradev``): the overlapping Allan
+    deviation with every term that touches a missing sample left out (as :func:`dynavar.oadev`
+    does), with the chi-square interval of the simple EDF of NIST SP 1065, Table 5.
+
+    Parameters
+    ----------
+    data, rate, data_type, taus
+        As for :func:`dynavar.oadev` (NaN marks a missing sample).
+    ci : float, default 0.9
+        Confidence level of the interval.
+    noise : {"wpm", "fpm", "wfm", "ffm", "rwfm"} or int, default "wpm"
+        The noise class the EDF assumes (alpha 2, 1, 0, -1, -2).
+
+    Returns
+    -------
+    StaticResult
+        With ``lo``, ``hi`` (the interval's bounds) and ``edf_values`` as extra attributes,
+        shape (T,).
+        (allantools' gradev passes its arguments to its interval function in the wrong order,
+        so its bounds differ; its deviations and counts are these.)
+    """
+    from .classes import check_level, edf_simple, interval
+    from .static import oadev
+
+    alpha = NOISE.get(noise, noise)
+    if isinstance(alpha, bool) or alpha not in NOISE.values():
+        raise InvalidArgumentError(f"noise={noise!r} is not one of {', '.join(map(repr, NOISE))} (or alpha 2, 1, 0, -1, -2)")
+    level = check_level(ci)
+    res = oadev(data, rate, data_type, taus)
+    points = int(np.isfinite(res._data).sum()) + (1 if res.data_type == "freq" else 0)
+    e = np.array([edf_simple(points, int(m), alpha) for m in res.m])
+    lo, hi = interval(res.devs, e, level)
+    res.lo, res.hi, res.edf_values = lo, hi, e
+    return res
