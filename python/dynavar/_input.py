@@ -100,6 +100,27 @@ def as_count(name: str, value, minimum: int = 1, maximum: int | None = None, wha
     return value
 
 
+def as_optional_count(name: str, value, minimum: int = 1):
+    """:func:`as_count`, or None for None (the core's default)."""
+    return None if value is None else as_count(name, value, minimum)
+
+
+def as_number(name: str, value, what: str) -> float:
+    """A real number as a float; anything else (a bool, text, None) is refused naming `what`."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise InvalidArgumentError(f"{name}={value!r} must be {what}")
+    return float(value)
+
+
+def as_threshold(threshold):
+    """K-DTVAR's threshold for the core: None for ``"auto"``, else the number."""
+    if isinstance(threshold, str):
+        if threshold != "auto":
+            raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
+        return None
+    return as_number("threshold", threshold, "a number or 'auto'")
+
+
 def as_data_type(data_type) -> str:
     """Canonical data type name: 'freq' (rate) or 'phase' (angle)."""
     if not isinstance(data_type, str) or data_type not in DATA_TYPES:

@@ -9,15 +9,16 @@ front doors; both make a schedule and evaluate it.
 
 from __future__ import annotations
 
-import numbers
+import dataclasses
 
 import numpy as np
 
 from . import _core
-from ._input import as_count, as_data, as_data_type, as_rate, as_record, as_taus, check_progress
+from ._input import (as_count, as_data, as_data_type, as_number, as_optional_count, as_rate, as_record, as_taus, as_threshold,
+                     check_progress)
 from .classes import scale_devs, totvar_bias
 from .errors import InvalidArgumentError, TooLargeError
-from .static import ESTIMATORS
+from .static import check_estimator
 from .surface import DynamicResult, ScheduleParams
 
 
@@ -27,16 +28,6 @@ def default_windows(n: int) -> tuple:
     tenth of the record and the surface has room for many epochs; ``min_window = max_window // 4``
     (at least 16). A fixed schedule uses ``max_window`` as its window."""
     return tuple(_core.default_windows(as_count("n", n, 0)))
-
-
-def _optional_count(name: str, value, minimum: int):
-    return None if value is None else as_count(name, value, minimum)
-
-
-def _number(name: str, value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        raise InvalidArgumentError(f"{name}={value!r} must be {what}")
-    return float(value)
 
 
 def _core_call(f, n, *args, **kwargs):
@@ -104,7 +95,7 @@ class Schedule:
         """DAVAR's schedule: `window` samples (default ``default_windows(n)[1]``) every `hop`
         samples (default ``max(1, window // 20)``) over `n` samples."""
         n = as_count("n", n, 1)
-        core = _core_call(_core.Schedule.fixed, n, n, window=_optional_count("window", window, 4), hop=_optional_count("hop", hop, 1))
+        core = _core_call(_core.Schedule.fixed, n, n, window=as_optional_count("window", window, 4), hop=as_optional_count("hop", hop, 1))
         return cls(core)
 
     @classmethod
@@ -126,15 +117,10 @@ class Schedule:
         Parameters are those of :func:`dynavar.kdtvar`; the defaults are resolved and every value
         is checked by the core.
         """
-        lo = _optional_count("min_window", min_window, 4)
+        lo = as_optional_count("min_window", min_window, 4)
         arr, dt = as_record(data, lo or 4), as_data_type(data_type)
-        step = None if window_step is None else _number("window_step", window_step, "a number of samples")
-        if isinstance(threshold, str):
-            if threshold != "auto":
-                raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
-            k = None
-        else:
-            k = _number("threshold", threshold, "a number or 'auto'")
+        step = None if window_step is None else as_number("window_step", window_step, "a number of samples")
+        k = as_threshold(threshold)
         span = None
         if reference_span is not None:
             if k is not None:
@@ -153,12 +139,12 @@ class Schedule:
             arr,
             dt,
             min_window=lo,
-            max_window=_optional_count("max_window", max_window, 4),
+            max_window=as_optional_count("max_window", max_window, 4),
             window_step=step,
             threshold=k,
             reference_span=span,
-            initial_window=_optional_count("initial_window", initial_window, 4),
-            hop=_optional_count("hop", hop, 1),
+            initial_window=as_optional_count("initial_window", initial_window, 4),
+            hop=as_optional_count("hop", hop, 1),
         )
         return cls(core, dt, threshold)
 
@@ -237,8 +223,7 @@ class Schedule:
         dt = self._data_type(data_type)
         if estimator is None:
             estimator = "totdev" if self.params.method == "kdtvar" else "oadev"
-        if estimator not in ESTIMATORS:
-            raise InvalidArgumentError(f"estimator={estimator!r} is not one of {', '.join(map(repr, ESTIMATORS))}")
+        check_estimator(estimator)
         if bias_correction and estimator != "totdev":
             raise InvalidArgumentError(f"bias_correction=True applies to estimator='totdev', not {estimator!r}")
         kind, seconds = (None, None) if taus is None else as_taus(taus)
@@ -265,7 +250,7 @@ class Schedule:
             estimator=estimator,
             rate=r,
             data_type=dt,
-            params=ScheduleParams(**{f: getattr(self.params, f) for f in self.params.__dataclass_fields__}),
+            params=dataclasses.replace(self.params),  # the result's own copy (bias correction adds to it)
             _data=arr,
         )
         if bias_correction:

@@ -21,6 +21,13 @@ ESTIMATORS = tuple(row[0] for row in _core.estimators())  # the core's table, in
 _LONG_NAMES = {row[0]: row[1] for row in _core.estimators()}
 
 
+def check_estimator(name) -> str:
+    """`name` when it is an estimator of the core's table; else the error that lists them."""
+    if name not in ESTIMATORS:
+        raise InvalidArgumentError(f"estimator={name!r} is not one of {', '.join(map(repr, ESTIMATORS))}")
+    return name
+
+
 @dataclass(repr=False)
 class StaticResult:
     """Result of a static estimator; unpacks like allantools as ``taus, devs, errs, ns``.

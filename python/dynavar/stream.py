@@ -21,27 +21,19 @@ continues exactly, with the same numbers as never stopping.
 from __future__ import annotations
 
 import json
-import numbers
 import struct
 import zlib
 
 import numpy as np
 
 from . import _core
-from ._input import as_count, as_data, as_data_type, as_rate, as_taus
+from ._input import as_count, as_data, as_data_type, as_number, as_optional_count, as_rate, as_taus, as_threshold
 from .classes import noise_classes
 from .errors import InvalidArgumentError
-from .static import ESTIMATORS
-from .static import StaticResult
+from .static import StaticResult, check_estimator
 from .surface import DynamicResult, ScheduleParams
 
 _MAGIC = b"DYNVPY\x00\x01"
-
-
-def _estimator(name) -> str:
-    if name not in ESTIMATORS:
-        raise InvalidArgumentError(f"estimator={name!r} is not one of {', '.join(map(repr, ESTIMATORS))}")
-    return name
 
 
 def _fit_options(fit):
@@ -200,10 +192,6 @@ class _Stream(_Core):
         return f"{type(self).__name__}({self.estimator}, {self.samples} samples in, {self._core.epochs} epochs out, {self.buffered} held)"
 
 
-def _optional(name, value, minimum):
-    return None if value is None else as_count(name, value, minimum)
-
-
 def _taus(taus):
     return (None, None) if taus is None else as_taus(taus)
 
@@ -241,8 +229,8 @@ class DavarStream(_Stream):
     def __init__(self, rate, data_type="freq", *, window, hop=None, estimator="oadev", taus=None, calibration=None, fit=None):
         kind, seconds = _taus(taus)
         core = _core.Stream.fixed(
-            as_rate(rate), as_data_type(data_type), _estimator(estimator), as_count("window", window, 4),
-            _optional("hop", hop, 1), _optional("calibration", calibration, 1), kind, seconds,
+            as_rate(rate), as_data_type(data_type), check_estimator(estimator), as_count("window", window, 4),
+            as_optional_count("hop", hop, 1), as_optional_count("calibration", calibration, 1), kind, seconds,
         )
         super().__init__(core, fit)
 
@@ -273,23 +261,15 @@ class KdtvarStream(_Stream):
 
     def __init__(self, rate, data_type="freq", *, min_window, max_window, window_step=None, threshold="auto",
                  initial_window=None, hop=None, estimator="totdev", taus=None, calibration=None, fit=None):
-        if isinstance(threshold, str):
-            if threshold != "auto":
-                raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
-            k = None
-        elif isinstance(threshold, bool) or not isinstance(threshold, (numbers.Real, np.floating, np.integer)):
-            raise InvalidArgumentError(f"threshold={threshold!r} must be a number or 'auto'")
-        else:
-            k = float(threshold)
-        if window_step is not None and (isinstance(window_step, bool) or not isinstance(window_step, (numbers.Real, np.floating, np.integer))):
-            raise InvalidArgumentError(f"window_step={window_step!r} must be a number of samples")
+        k = as_threshold(threshold)
+        step = None if window_step is None else as_number("window_step", window_step, "a number of samples")
         kind, seconds = _taus(taus)
         core = _core.Stream.adaptive(
-            as_rate(rate), as_data_type(data_type), _estimator(estimator),
+            as_rate(rate), as_data_type(data_type), check_estimator(estimator),
             as_count("min_window", min_window, 4), as_count("max_window", max_window, 4),
-            None if window_step is None else float(window_step), k,
-            _optional("initial_window", initial_window, 4), _optional("hop", hop, 1),
-            _optional("calibration", calibration, 1), kind, seconds,
+            step, k,
+            as_optional_count("initial_window", initial_window, 4), as_optional_count("hop", hop, 1),
+            as_optional_count("calibration", calibration, 1), kind, seconds,
         )
         super().__init__(core, fit, threshold_arg=threshold)
 
@@ -320,13 +300,13 @@ class StaticStream(_Core):
     """
 
     def __init__(self, rate, data_type="freq", *, estimator="oadev", taus="octave", max_tau=None):
-        r, dt, est = as_rate(rate), as_data_type(data_type), _estimator(estimator)
+        r, dt, est = as_rate(rate), as_data_type(data_type), check_estimator(estimator)
         kind, seconds = as_taus(taus)
         if max_tau is None and seconds is not None:
             max_tau = max(seconds)
         top = None
         if max_tau is not None:
-            if isinstance(max_tau, bool) or not isinstance(max_tau, (numbers.Real, np.floating, np.integer)) or not max_tau > 0:
+            if not as_number("max_tau", max_tau, "a positive number of seconds") > 0:
                 raise InvalidArgumentError(f"max_tau={max_tau!r} must be a positive number of seconds")
             top = int(min(round(float(max_tau) * r), 2**60)) if np.isfinite(max_tau) else None
         self._core = _core.StaticStream(r, dt, est, top, kind, seconds)

@@ -35,13 +35,20 @@ def _timing(name, data, rate, data_type, taus) -> StaticResult:
     if not ms:
         raise InvalidArgumentError(f"taus={taus!r}: no averaging time fits {name} on {arr.size} samples at {r:g} Hz")
     devs, ns = _core.timing_dev(name, arr, r, dt, ms)
+    return _curve(name, ms, devs, ns, 2 if name == "pdev" else 1, r, dt, arr)[0]
+
+
+def _curve(name, ms, devs, ns, least, rate, dt, data, keep_data=True):
+    """The StaticResult of the factors with at least `least` terms (the others in `dropped`),
+    and the mask of those kept."""
     ns = ns.astype(np.int64)
-    keep = ns >= (2 if name == "pdev" else 1)
+    keep = ns >= least
     m = np.asarray(ms, dtype=np.int64)
     with np.errstate(divide="ignore", invalid="ignore"):
         errs = devs / np.sqrt(ns)
-    return StaticResult(taus=m[keep] / r, devs=devs[keep], errs=errs[keep], ns=ns[keep], m=m[keep], estimator=name, rate=r,
-                        data_type=dt, n_samples=arr.size, dropped=m[~keep] / r, _data=arr)
+    res = StaticResult(taus=m[keep] / rate, devs=devs[keep], errs=errs[keep], ns=ns[keep], m=m[keep], estimator=name, rate=rate,
+                       data_type=dt, n_samples=data.size, dropped=m[~keep] / rate, _data=data if keep_data else None)
+    return res, keep
 
 
 def _make(name: str):
@@ -99,11 +106,7 @@ def gcodev(data_1, data_2, rate=1.0, data_type="freq", taus="octave") -> StaticR
     if not ms:
         raise TooShortError(f"gcodev: {a.size} samples given, at least {3 - (1 if dt == 'freq' else 0)} needed")
     devs, ns, sign = _core.gcodev(a, b, r, dt, ms)
-    ns = ns.astype(np.int64)
-    keep = ns >= 2
-    m = np.asarray(ms, dtype=np.int64)
-    res = StaticResult(taus=m[keep] / r, devs=devs[keep], errs=devs[keep] / np.sqrt(ns[keep]), ns=ns[keep], m=m[keep],
-                       estimator="gcodev", rate=r, data_type=dt, n_samples=a.size, dropped=m[~keep] / r)
+    res, keep = _curve("gcodev", ms, devs, ns, 2, r, dt, a, keep_data=False)  # a curve of two records
     res.sign = sign[keep]
     return res
 
@@ -131,9 +134,7 @@ def three_cornered_hat(ab, bc, ca, rate=1.0, data_type="phase", taus="octave", e
     """
     from . import static
 
-    if estimator not in static.ESTIMATORS:
-        raise InvalidArgumentError(f"estimator={estimator!r} is not one of {', '.join(map(repr, static.ESTIMATORS))}")
-    fn = getattr(static, estimator)
+    fn = getattr(static, static.check_estimator(estimator))
     r_ab, r_bc, r_ca = (fn(x, rate, data_type, taus) for x in (ab, bc, ca))
     common = np.intersect1d(np.intersect1d(r_ab.m, r_bc.m), r_ca.m)
     pick = lambda res: res.devs[np.isin(res.m, common)] ** 2  # noqa: E731
