@@ -65,7 +65,7 @@ def from_chunked(data, name: str = "data") -> np.ndarray:
 
         da.store(data.astype(np.float64), out, lock=False)  # chunk by chunk, in parallel
     else:
-        step = int(np.prod(getattr(data, "chunks", (1 << 20,))[:1]) or (1 << 20))
+        step = int((getattr(data, "chunks", None) or (1 << 20,))[0])
         for a in range(0, data.shape[0], step):
             out[a : a + step] = np.asarray(data[a : a + step], dtype=np.float64)
     out.flush()

@@ -181,9 +181,7 @@ pub fn pdev(p: &Phase, m: usize, tau0: f64) -> (f64, u64) {
     let (mut s, mut t) = (Dd::ZERO, Dd::ZERO);
     for k in 0..m {
         s.add_dd(d(k));
-        let mut w = d(k);
-        w = Dd::new(w.hi * (c - k as f64), w.lo * (c - k as f64));
-        t.add_dd(w);
+        t.add_scaled(d(k), c - k as f64);
     }
     let (mut acc, mut count) = (Dd::ZERO, 0u64);
     for i in 0..big_m {

@@ -30,7 +30,7 @@ mod kurtosis;
 mod pieces;
 
 pub use kurtosis::{auto_threshold, gaussian_kurtosis, kurtosis_input, window_kurtosis, KurtosisInput, KURTOSIS_RUN};
-pub use pieces::{evaluate_pieces, PIECE};
+pub use pieces::{evaluate_pieces, evaluate_span, PIECE};
 
 /// The parameters a schedule was made with (defaults resolved).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -264,17 +264,23 @@ pub fn fixed(rates: &[f64], lag: usize, window: usize, hop: usize) -> Result<Sch
     Ok(Schedule { n, windows, kurtosis: Some(kurtosis), params: Params::Fixed { window, hop } })
 }
 
-/// The windows of [`fixed`] alone (no kurtosis): `window` samples every `hop` over `n` input
-/// samples.
-pub fn fixed_windows(n: usize, window: usize, hop: usize) -> Result<Vec<Window>> {
+/// A fixed schedule's parameters, whatever the record: `window >= 4`, `hop >= 1`.
+pub fn check_fixed(window: usize, hop: usize) -> Result<()> {
     if window < 4 {
         return Err(CoreError::invalid("window", window, "must be >= 4 samples"));
     }
-    if window > n {
-        return Err(CoreError::invalid("window", window, format!("must not exceed the record ({n} samples)")));
-    }
     if hop == 0 {
         return Err(CoreError::invalid("hop", hop, "must be >= 1"));
+    }
+    Ok(())
+}
+
+/// The windows of [`fixed`] alone (no kurtosis): `window` samples every `hop` over `n` input
+/// samples.
+pub fn fixed_windows(n: usize, window: usize, hop: usize) -> Result<Vec<Window>> {
+    check_fixed(window, hop)?;
+    if window > n {
+        return Err(CoreError::invalid("window", window, format!("must not exceed the record ({n} samples)")));
     }
     let count = (n - window) / hop + 1;
     let mut windows = crate::alloc::with_capacity(count, &|| format!("{count} windows of {window} samples every {hop} (hop={hop})"))?;

@@ -21,7 +21,8 @@ pub fn evaluate_pieces(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms
     let mut ns: Vec<u64> = crate::alloc::zeroed(cells, &what)?;
     let mut order: Vec<usize> = (0..windows.len()).collect();
     order.sort_by_key(|&e| windows[e].start);
-    let mut taus = Vec::new();
+    let tau0 = crate::series::check_rate(rate)?;
+    let mut taus: Vec<f64> = ms.iter().map(|&m| m as f64 * tau0).collect();
     let mut a = 0;
     while a < order.len() {
         let lo = windows[order[a]].start;
@@ -32,24 +33,30 @@ pub fn evaluate_pieces(data: &[f64], rate: f64, dt: DataType, est: Estimator, ms
         let run = &order[a..b];
         let hi = run.iter().map(|&e| windows[e].start + windows[e].len).max().unwrap_or(lo);
         let local: Vec<Window> = run.iter().map(|&e| Window { start: windows[e].start - lo, len: windows[e].len }).collect();
-        let out = match evaluate_data(&data[lo..hi], rate, dt, est, ms, &local, ctl) {
-            Err(CoreError::NoFiniteData { .. }) => DynamicOutput { m: ms.to_vec(), taus: vec![], devs: vec![f64::NAN; run.len() * t], ns: vec![0; run.len() * t] },
-            other => other?,
-        };
-        if !out.taus.is_empty() {
-            taus = out.taus;
-        }
+        let out = evaluate_span(&data[lo..hi], rate, dt, est, ms, &local, ctl)?;
+        taus = out.taus;
         for (k, &e) in run.iter().enumerate() {
             devs[e * t..(e + 1) * t].copy_from_slice(&out.devs[k * t..(k + 1) * t]);
             ns[e * t..(e + 1) * t].copy_from_slice(&out.ns[k * t..(k + 1) * t]);
         }
         a = b;
     }
-    if taus.is_empty() {
-        let tau0 = crate::series::check_rate(rate)?;
-        taus = ms.iter().map(|&m| m as f64 * tau0).collect();
-    }
     Ok(DynamicOutput { m: ms.to_vec(), taus, devs, ns })
+}
+
+/// [`evaluate_data`] on a span of a record (a piece, or a stream's buffer): a span whose every
+/// sample is missing gives its windows no value (NaN, 0 terms), as the whole record would, instead
+/// of refusing.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_span(span: &[f64], rate: f64, dt: DataType, est: Estimator, ms: &[usize], windows: &[Window], ctl: &Control) -> Result<DynamicOutput> {
+    match evaluate_data(span, rate, dt, est, ms, windows, ctl) {
+        Err(CoreError::NoFiniteData { .. }) => {
+            let tau0 = crate::series::check_rate(rate)?;
+            let cells = windows.len() * ms.len();
+            Ok(DynamicOutput { m: ms.to_vec(), taus: ms.iter().map(|&m| m as f64 * tau0).collect(), devs: vec![f64::NAN; cells], ns: vec![0; cells] })
+        }
+        other => other,
+    }
 }
 
 #[cfg(test)]

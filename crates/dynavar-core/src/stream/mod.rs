@@ -24,10 +24,10 @@
 //! [`DynamicStream::state`] / [`DynamicStream::restore`] checkpoint a stream (see [`codec`]).
 
 use crate::control::Control;
-use crate::dynamic::{evaluate_data, DynamicOutput, Window};
+use crate::dynamic::{DynamicOutput, Window};
 use crate::error::{CoreError, Result};
 use crate::moments::{MomentState, SlidingMoments};
-use crate::schedule::{auto_threshold, dynamic_factors, rate_span, Adaptive, AdaptiveCursor, AdaptiveOptions, Params, Threshold, KURTOSIS_RUN};
+use crate::schedule::{auto_threshold, check_fixed, dynamic_factors, evaluate_span, rate_span, Adaptive, AdaptiveCursor, AdaptiveOptions, Params, Threshold, KURTOSIS_RUN};
 use crate::series::DataType;
 use crate::{Estimator, TauSpec};
 
@@ -89,13 +89,8 @@ impl DynamicStream {
     /// DAVAR on a stream: `window` samples every `hop` (default `max(1, window / 20)`); the
     /// calibration span holds `calibration` rate samples (default `3 window`).
     pub fn fixed(rate: f64, dt: DataType, est: Estimator, window: usize, hop: Option<usize>, calibration: Option<usize>, taus: Option<&TauSpec>) -> Result<Self> {
-        if window < 4 {
-            return Err(CoreError::invalid("window", window, "must be >= 4 samples"));
-        }
         let hop = hop.unwrap_or((window / 20).max(1));
-        if hop == 0 {
-            return Err(CoreError::invalid("hop", hop, "must be >= 1"));
-        }
+        check_fixed(window, hop)?;
         let ms = dynamic_factors(est, dt, rate, window, taus)?;
         let span = check_span(calibration, window)?;
         Ok(Self::new(rate, dt, est, ms, Rule::Fixed { window, hop }, span))
@@ -308,15 +303,7 @@ impl DynamicStream {
         let hi = windows.iter().map(|w| w.start + w.len).max().unwrap_or(0);
         let slice = &self.buf[lo - self.base..hi - self.base];
         let local: Vec<Window> = windows.iter().map(|w| Window { start: w.start - lo, len: w.len }).collect();
-        match evaluate_data(slice, self.rate, self.dt, self.est, &self.ms, &local, ctl) {
-            Err(CoreError::NoFiniteData { .. }) => {
-                // every sample of these windows is missing: no value, as in the batch call
-                let cells = windows.len() * self.ms.len();
-                let taus = self.ms.iter().map(|&m| m as f64 / self.rate).collect();
-                Ok(DynamicOutput { m: self.ms.clone(), taus, devs: vec![f64::NAN; cells], ns: vec![0; cells] })
-            }
-            other => other,
-        }
+        evaluate_span(slice, self.rate, self.dt, self.est, &self.ms, &local, ctl)
     }
 
     /// The first sample a window still to come (or the kurtosis sums) may read.
